@@ -1,0 +1,48 @@
+"""The environment config: a scene, physics settings and one term collection per manager."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from coordex.scene.scene_cfg import SceneCfg
+from coordex.sim.sim_cfg import SimCfg
+
+
+@dataclass
+class ManagerBasedRlEnvCfg:
+  """Everything a ManagerBasedRlEnv is built from. Term collections are dataclasses of term configs."""
+
+  scene: SceneCfg = field(default_factory=SceneCfg)
+  """Entities, ground, sensors and the number of parallel worlds."""
+  sim: SimCfg = field(default_factory=SimCfg)
+  """Physics step, solver and contact buffers."""
+  decimation: int = 4
+  """Physics steps per control step."""
+  episode_length_s: float = 10.0
+  """Episode duration before the time-out (if a time_out termination uses it)."""
+  actions: object = None
+  """Dataclass of ActionTermCfg fields."""
+  observations: object = None
+  """Dataclass of ObsGroupCfg fields (at least the group the actor reads)."""
+  rewards: object = None
+  """Dataclass of RewardTermCfg fields."""
+  terminations: object = None
+  """Dataclass of TerminationTermCfg fields."""
+  events: object = None
+  """Dataclass of EventTermCfg fields."""
+  commands: object = None
+  """Dataclass of CommandTermCfg fields."""
+  curriculum: object = None
+  """Dataclass of CurriculumTermCfg fields."""
+  metrics: object = None
+  """Dataclass of MetricTermCfg fields."""
+  device: str = "cpu"
+  """cpu, cuda or cuda:N."""
+  seed: int = 42
+  """Seed of torch's generators for this env (events, noise, commands)."""
+
+  def __post_init__(self) -> None:
+    if self.decimation < 1:
+      raise ValueError(f"decimation must be >= 1 physics steps per control step, got {self.decimation}")
+    if self.episode_length_s <= 0:
+      raise ValueError(f"episode_length_s must be positive, got {self.episode_length_s}")

@@ -1,0 +1,167 @@
+"""ManagerBasedRlEnv: batched MuJoCo-Warp worlds driven by managers built from a config."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from coordex.envs.env_cfg import ManagerBasedRlEnvCfg
+from coordex.managers import (
+  ActionManager,
+  CommandManager,
+  CurriculumManager,
+  EventManager,
+  MetricsManager,
+  ObservationManager,
+  RewardManager,
+  TerminationManager,
+)
+from coordex.scene import Scene
+from coordex.sim import Simulation, resolve_device
+
+
+class ManagerBasedRlEnv(gym.Env):
+  """One step: action -> physics substeps (one graph launch) -> commands -> health check ->
+  terminations -> rewards -> reset of finished worlds -> interval events -> observations.
+
+  Worlds whose state went non-finite or whose contact/constraint buffers overflowed are ended
+  (counted under Sim/ in the logs, reward zeroed) and reset, so they never reach the learner.
+  """
+
+  metadata = {"render_modes": ["rgb_array"]}
+  is_vector_env = True
+
+  def __init__(self, cfg: ManagerBasedRlEnvCfg):
+    self.cfg = cfg
+    self.device, _ = resolve_device(cfg.device)
+    torch.manual_seed(cfg.seed)
+    self.num_envs = cfg.scene.num_envs
+    self.scene = Scene(cfg.scene, self.device)
+    self.sim = Simulation(self.scene.mj_model, cfg.sim, self.num_envs, cfg.device, cfg.decimation)
+    self.physics_dt = cfg.sim.timestep
+    self.step_dt = cfg.sim.timestep * cfg.decimation
+    self.max_episode_length_s = cfg.episode_length_s
+    self.max_episode_length = math.ceil(cfg.episode_length_s / self.step_dt)
+    self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
+    self.common_step_counter = 0
+    self.extras: dict = {}
+    self._sim_faults = {"nonfinite": 0, "overflow": 0}
+
+    # Order matters: observation terms may read commands and the last action.
+    self.event_manager = EventManager(cfg.events, self)
+    self.command_manager = CommandManager(cfg.commands, self)
+    self.action_manager = ActionManager(cfg.actions, self)
+    self.termination_manager = TerminationManager(cfg.terminations, self)
+    self.reward_manager = RewardManager(cfg.rewards, self)
+    self.curriculum_manager = CurriculumManager(cfg.curriculum, self)
+    self.metrics_manager = MetricsManager(cfg.metrics, self)
+    self._reset_state(torch.arange(self.num_envs, device=self.device))
+    if self.event_manager.has("startup"):
+      self.event_manager.apply("startup")
+      self.sim.forward()
+    self.observation_manager = ObservationManager(cfg.observations, self)
+    self._all_ids = torch.arange(self.num_envs, device=self.device)
+    self.reset()
+
+    obs_dims = self.observation_manager.group_dims
+    self.single_observation_space = gym.spaces.Dict(
+      {g: gym.spaces.Box(-np.inf, np.inf, (d,), np.float32) for g, d in obs_dims.items()}
+    )
+    self.single_action_space = gym.spaces.Box(-np.inf, np.inf, (self.action_manager.action_dim,), np.float32)
+    self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+    self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+
+  # ------------------------------------------------------------------------------------------------
+  def reset(self, *, seed: int | None = None, options: dict | None = None):
+    if seed is not None:
+      torch.manual_seed(seed)
+    self._reset_idx(self._all_ids)
+    self.obs = self.observation_manager.compute()
+    return self.obs, self.extras
+
+  def step(self, action: torch.Tensor):
+    self.action_manager.process(action.to(self.device))
+    self.action_manager.apply()
+    self.sim.step()
+    self.episode_length_buf += 1
+    self.common_step_counter += 1
+    self.command_manager.step(self.step_dt)
+
+    nonfinite, overflow = self.sim.faulty_worlds()
+    faulty = nonfinite | overflow
+    dones = self.termination_manager.compute() | faulty
+    self.time_outs = self.termination_manager.time_outs & ~faulty
+    self.reward = self.reward_manager.compute(self.step_dt)
+    self.reward = torch.where(faulty, torch.zeros_like(self.reward), self.reward)
+    self.metrics_manager.compute()
+
+    self.extras = {"log": {}}
+    reset_ids = dones.nonzero(as_tuple=False).squeeze(-1)
+    if reset_ids.numel():
+      self._count_faults(nonfinite, overflow)
+      self._reset_idx(reset_ids)
+    if self.event_manager.has("interval"):
+      self.event_manager.apply("interval", dt=self.step_dt)
+    self.obs = self.observation_manager.compute()
+    self.extras["time_outs"] = self.time_outs
+    return self.obs, self.reward, self.termination_manager.terminated | faulty, self.time_outs, self.extras
+
+  # ------------------------------------------------------------------------------------------------
+  def _reset_state(self, env_ids: torch.Tensor) -> None:
+    """Put worlds back at the scene's default pose, then let reset events perturb it."""
+    n = env_ids.numel()
+    qpos = self.scene.default_qpos.expand(n, -1)
+    qvel = torch.zeros(n, self.sim.qvel.shape[1], device=self.device)
+    self.sim.reset(env_ids, qpos, qvel)
+    if self.event_manager.has("reset"):
+      self.event_manager.apply("reset", env_ids)
+    self.sim.forward()
+
+  def _reset_idx(self, env_ids: torch.Tensor) -> None:
+    self.curriculum_manager.compute(env_ids)
+    self._reset_state(env_ids)
+    log = self.extras.setdefault("log", {})
+    for manager in (
+      self.action_manager,
+      self.reward_manager,
+      self.termination_manager,
+      self.command_manager,
+      self.curriculum_manager,
+      self.metrics_manager,
+    ):
+      log.update(manager.reset(env_ids))
+    if hasattr(self, "observation_manager"):
+      self.observation_manager.reset(env_ids)
+    self.episode_length_buf[env_ids] = 0
+
+  def _count_faults(self, nonfinite: torch.Tensor, overflow: torch.Tensor) -> None:
+    n_nan, n_over = int(nonfinite.sum()), int(overflow.sum())
+    self._sim_faults["nonfinite"] += n_nan
+    self._sim_faults["overflow"] += n_over
+    log = self.extras["log"]
+    log["Sim/nonfinite_worlds"] = float(n_nan)
+    log["Sim/overflow_worlds"] = float(n_over)
+    log["Sim/faults_total"] = float(self._sim_faults["nonfinite"] + self._sim_faults["overflow"])
+
+  @property
+  def sim_faults(self) -> dict[str, int]:
+    """Worlds reset so far because of non-finite state or buffer overflow."""
+    return dict(self._sim_faults)
+
+  def describe(self) -> str:
+    parts = [
+      f"{self.num_envs} worlds on {self.device}, control {1 / self.step_dt:.0f} Hz "
+      f"(physics {1 / self.physics_dt:.0f} Hz x {self.cfg.decimation}), episode {self.max_episode_length} steps",
+      self.observation_manager.describe(),
+      self.action_manager.describe(),
+      self.reward_manager.describe(),
+      self.termination_manager.describe(),
+      self.event_manager.describe(),
+    ]
+    return "\n".join(parts)
+
+  def close(self) -> None:
+    pass

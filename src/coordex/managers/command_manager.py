@@ -1,0 +1,94 @@
+"""Commands: targets the policy must follow (e.g. base velocity), resampled during episodes."""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+
+@dataclass
+class CommandTermCfg:
+  """Base of a command config; `cls` is the CommandTerm subclass built from it."""
+
+  cls: type[CommandTerm]
+  """The command class, constructed as cls(env, cfg)."""
+  resampling_time_range: tuple[float, float] = (10.0, 10.0)
+  """Seconds between resamples, drawn uniformly per env."""
+
+
+class CommandTerm(abc.ABC):
+  """Holds `command` (num_envs, dim); resamples it on a per-env timer and at reset."""
+
+  def __init__(self, env: Any, cfg: CommandTermCfg):
+    self.env = env
+    self.cfg = cfg
+    self.time_left = torch.zeros(env.num_envs, device=env.device)
+    self.metrics: dict[str, torch.Tensor] = {}
+
+  @property
+  @abc.abstractmethod
+  def command(self) -> torch.Tensor:
+    """The current command, (num_envs, dim)."""
+
+  @abc.abstractmethod
+  def resample(self, env_ids: torch.Tensor) -> None:
+    """Draw new commands for env_ids."""
+
+  def update(self, dt: float) -> None:
+    """Per-step bookkeeping after physics (metrics, heading control)."""
+
+  def step(self, dt: float) -> None:
+    self.time_left -= dt
+    due = (self.time_left <= 0).nonzero(as_tuple=False).squeeze(-1)
+    if due.numel():
+      self._resample_timer(due)
+      self.resample(due)
+    self.update(dt)
+
+  def _resample_timer(self, env_ids: torch.Tensor) -> None:
+    low, high = self.cfg.resampling_time_range
+    self.time_left[env_ids] = torch.rand(env_ids.numel(), device=self.env.device) * (high - low) + low
+
+  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    log = {name: value[env_ids].mean() for name, value in self.metrics.items()}
+    for value in self.metrics.values():
+      value[env_ids] = 0.0
+    self._resample_timer(env_ids)
+    self.resample(env_ids)
+    return log
+
+
+class CommandManager:
+  def __init__(self, cfg: object, env: Any):
+    self.terms: dict[str, CommandTerm] = {}
+    if cfg is None:
+      return
+    for f in dataclasses.fields(cfg):
+      term_cfg = getattr(cfg, f.name)
+      if term_cfg is None:
+        continue
+      if not isinstance(term_cfg, CommandTermCfg):
+        raise TypeError(f"commands.{f.name} must be a CommandTermCfg, got {type(term_cfg).__name__}")
+      self.terms[f.name] = term_cfg.cls(env, term_cfg)
+
+  def get(self, name: str) -> torch.Tensor:
+    if name not in self.terms:
+      raise KeyError(f"no command {name!r}; commands: {list(self.terms)}")
+    return self.terms[name].command
+
+  def step(self, dt: float) -> None:
+    for term in self.terms.values():
+      term.step(dt)
+
+  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    log = {}
+    for name, term in self.terms.items():
+      log.update({f"Metrics/{name}/{k}": v for k, v in term.reset(env_ids).items()})
+    return log
+
+  def describe(self) -> str:
+    return "commands\n" + "\n".join(f"  {n:<32} {t.command.shape[1]} dims" for n, t in self.terms.items())

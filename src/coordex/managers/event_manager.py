@@ -1,0 +1,63 @@
+"""Events: randomization and perturbations at startup, at reset, or at random intervals."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from coordex.managers.term import ResolvedTerm, TermCfg, iter_terms
+
+MODES = ("startup", "reset", "interval")
+
+
+@dataclass
+class EventTermCfg(TermCfg):
+  """One event; its function is called as f(env, env_ids, **params)."""
+
+  mode: str = "reset"
+  """startup (once, all envs), reset (envs being reset) or interval (every interval_range_s, per env)."""
+  interval_range_s: tuple[float, float] | None = None
+  """For interval events: seconds between firings, drawn uniformly per env."""
+
+  def __post_init__(self) -> None:
+    if self.mode not in MODES:
+      raise ValueError(f"event mode {self.mode!r} is not one of {MODES}")
+    if self.mode == "interval" and self.interval_range_s is None:
+      raise ValueError("an interval event needs interval_range_s=(min_s, max_s)")
+
+
+class EventManager:
+  def __init__(self, cfg: object, env: Any):
+    self._env = env
+    self.terms = {mode: [] for mode in MODES}
+    for name, t in iter_terms(cfg, EventTermCfg):
+      self.terms[t.mode].append(ResolvedTerm(name, t, env))
+    self._time_left = {t.name: self._draw(t, env.num_envs) for t in self.terms["interval"]}
+
+  def _draw(self, t: ResolvedTerm, n: int) -> torch.Tensor:
+    low, high = t.cfg.interval_range_s
+    return torch.rand(n, device=self._env.device) * (high - low) + low
+
+  def has(self, mode: str) -> bool:
+    return bool(self.terms[mode])
+
+  def apply(self, mode: str, env_ids: torch.Tensor | None = None, dt: float = 0.0) -> None:
+    if mode == "interval":
+      for t in self.terms["interval"]:
+        left = self._time_left[t.name]
+        left -= dt
+        due = (left <= 0).nonzero(as_tuple=False).squeeze(-1)
+        if due.numel():
+          left[due] = self._draw(t, due.numel())
+          t(self._env, due)
+      return
+    if env_ids is None:
+      env_ids = torch.arange(self._env.num_envs, device=self._env.device)
+    for t in self.terms[mode]:
+      t(self._env, env_ids)
+
+  def describe(self) -> str:
+    rows = [f"  {t.name:<32} {mode}" for mode in MODES for t in self.terms[mode]]
+    return "events\n" + "\n".join(rows)

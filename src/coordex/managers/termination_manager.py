@@ -1,0 +1,64 @@
+"""Terminations: failures end an episode for good; time-outs only truncate it (values bootstrap)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from coordex.managers.term import ResolvedTerm, TermCfg, iter_terms
+
+
+@dataclass
+class TerminationTermCfg(TermCfg):
+  """One termination condition; its function returns a (num_envs,) bool tensor."""
+
+  time_out: bool = False
+  """True for truncations (episode length, commands ran out), which PPO bootstraps through."""
+
+
+class TerminationManager:
+  """Evaluates the conditions and keeps the failures apart from the time-outs."""
+
+  def __init__(self, cfg: object, env: Any):
+    self._env = env
+    self.terms = [ResolvedTerm(n, t, env) for n, t in iter_terms(cfg, TerminationTermCfg)]
+    n = env.num_envs
+    self.terminated = torch.zeros(n, dtype=torch.bool, device=env.device)
+    self.time_outs = torch.zeros_like(self.terminated)
+    self.term_values = {t.name: torch.zeros_like(self.terminated) for t in self.terms}
+
+  def compute(self) -> torch.Tensor:
+    self.terminated.zero_()
+    self.time_outs.zero_()
+    for t in self.terms:
+      value = t(self._env)
+      if value.shape != self.terminated.shape or value.dtype != torch.bool:
+        raise ValueError(
+          f"termination term {t.name!r} must return a bool tensor ({self._env.num_envs},), "
+          f"got {value.dtype} {tuple(value.shape)}"
+        )
+      self.term_values[t.name] = value
+      if t.cfg.time_out:
+        self.time_outs |= value
+      else:
+        self.terminated |= value
+    # An episode that fails on its last step is a failure, not a truncation.
+    self.time_outs &= ~self.terminated
+    return self.terminated | self.time_outs
+
+  @property
+  def dones(self) -> torch.Tensor:
+    return self.terminated | self.time_outs
+
+  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    log = {f"Episode_Termination/{t.name}": self.term_values[t.name][env_ids].float().mean() for t in self.terms}
+    for t in self.terms:
+      t.reset(env_ids)
+    return log
+
+  def describe(self) -> str:
+    return "terminations\n" + "\n".join(
+      f"  {t.name:<32} {'time-out' if t.cfg.time_out else 'failure'}" for t in self.terms
+    )

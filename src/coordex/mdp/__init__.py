@@ -1,0 +1,18 @@
+"""Reusable MDP terms: observations, rewards, terminations, events, commands and actions."""
+
+from coordex.mdp.actions import (
+  CommandedJointPositionAction,
+  CommandedJointPositionActionCfg,
+  JointPositionAction,
+  JointPositionActionCfg,
+)
+from coordex.mdp.commands import (
+  JointTargetCommand,
+  JointTargetCommandCfg,
+  UniformVelocityCommand,
+  UniformVelocityCommandCfg,
+)
+from coordex.mdp.events import *  # noqa: F403
+from coordex.mdp.observations import *  # noqa: F403
+from coordex.mdp.rewards import *  # noqa: F403
+from coordex.mdp.terminations import *  # noqa: F403

@@ -1,0 +1,123 @@
+"""Command terms: base velocity and externally given joint targets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from coordex.managers.command_manager import CommandTerm, CommandTermCfg
+from coordex.mdp import state
+
+
+class UniformVelocityCommand(CommandTerm):
+  """(vx, vy, yaw rate) in the base frame, uniform in the configured ranges; some envs stand still."""
+
+  cfg: UniformVelocityCommandCfg
+
+  def __init__(self, env: Any, cfg: UniformVelocityCommandCfg):
+    super().__init__(env, cfg)
+    self._command = torch.zeros(env.num_envs, 3, device=env.device)
+    self.metrics = {
+      "error_vel_xy": torch.zeros(env.num_envs, device=env.device),
+      "error_vel_yaw": torch.zeros(env.num_envs, device=env.device),
+    }
+    low = [cfg.lin_vel_x[0], cfg.lin_vel_y[0], cfg.ang_vel_z[0]]
+    high = [cfg.lin_vel_x[1], cfg.lin_vel_y[1], cfg.ang_vel_z[1]]
+    self._low = torch.tensor(low, device=env.device)
+    self._high = torch.tensor(high, device=env.device)
+
+  @property
+  def command(self) -> torch.Tensor:
+    return self._command
+
+  def resample(self, env_ids: torch.Tensor) -> None:
+    n = env_ids.numel()
+    cmd = self._low + torch.rand(n, 3, device=self.env.device) * (self._high - self._low)
+    standing = torch.rand(n, device=self.env.device) < self.cfg.rel_standing_envs
+    self._command[env_ids] = torch.where(standing[:, None], torch.zeros_like(cmd), cmd)
+
+  def update(self, dt: float) -> None:
+    # Running mean over the episode of the tracking errors (reported at reset).
+    steps = self.env.episode_length_buf.clamp(min=1).float()
+    lin = state.root_lin_vel_b(self.env, self.cfg.entity)[:, :2]
+    ang = state.root_ang_vel_b(self.env, self.cfg.entity)[:, 2]
+    err_xy = torch.linalg.norm(self._command[:, :2] - lin, dim=1)
+    err_yaw = torch.abs(self._command[:, 2] - ang)
+    self.metrics["error_vel_xy"] += (err_xy - self.metrics["error_vel_xy"]) / steps
+    self.metrics["error_vel_yaw"] += (err_yaw - self.metrics["error_vel_yaw"]) / steps
+
+
+@dataclass
+class UniformVelocityCommandCfg(CommandTermCfg):
+  cls: type[CommandTerm] = UniformVelocityCommand
+  entity: str = "robot"
+  """Entity whose base follows the command."""
+  lin_vel_x: tuple[float, float] = (-1.0, 1.0)
+  """Forward velocity range [m/s]."""
+  lin_vel_y: tuple[float, float] = (-0.5, 0.5)
+  """Lateral velocity range [m/s]."""
+  ang_vel_z: tuple[float, float] = (-1.0, 1.0)
+  """Yaw-rate range [rad/s]."""
+  rel_standing_envs: float = 0.1
+  """Fraction of resamples that command standing still."""
+
+
+class JointTargetCommand(CommandTerm):
+  """Joint targets that wander: a random goal per resample, approached at a bounded joint speed.
+
+  Stands in for an operator's IK arm motion while a leg policy trains; at collection time an IK
+  solver writes `command` directly (set `external=True` to stop the random goals).
+  """
+
+  cfg: JointTargetCommandCfg
+
+  def __init__(self, env: Any, cfg: JointTargetCommandCfg):
+    super().__init__(env, cfg)
+    ent = env.scene[cfg.entity]
+    ids, self.joint_names = ent.find_joints(cfg.joint_names)
+    self.joint_index = torch.tensor(ids, device=env.device)
+    self._entity = ent
+    limits = ent.joint_limits[self.joint_index]
+    self._low, self._high = limits[:, 0], limits[:, 1]
+    home = ent.nominal_joint_pos[self.joint_index]
+    self._command = home.repeat(env.num_envs, 1)
+    self.goal = self._command.clone()
+
+  @property
+  def command(self) -> torch.Tensor:
+    return self._command
+
+  def resample(self, env_ids: torch.Tensor) -> None:
+    if self.cfg.external:
+      return
+    home = self._entity.nominal_joint_pos[self.joint_index]
+    n = env_ids.numel()
+    span = (self._high - self._low) * self.cfg.range_fraction
+    goal = home + (torch.rand(n, len(self.joint_names), device=self.env.device) - 0.5) * span
+    self.goal[env_ids] = torch.maximum(torch.minimum(goal, self._high), self._low)
+
+  def update(self, dt: float) -> None:
+    if self.cfg.external:
+      return
+    step = (self.goal - self._command).clamp(-self.cfg.max_speed * dt, self.cfg.max_speed * dt)
+    self._command += step
+
+  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    self._command[env_ids] = self._entity.nominal_joint_pos[self.joint_index]
+    return super().reset(env_ids)
+
+
+@dataclass
+class JointTargetCommandCfg(CommandTermCfg):
+  cls: type[CommandTerm] = JointTargetCommand
+  entity: str = "robot"
+  joint_names: tuple[str, ...] = field(default_factory=tuple)
+  """Joints whose targets this command holds (e.g. the right arm)."""
+  range_fraction: float = 0.5
+  """Goals are drawn in home +- range_fraction/2 of each joint's range (clamped into the range)."""
+  max_speed: float = 1.5
+  """Joint speed [rad/s] at which targets move toward their goal."""
+  external: bool = False
+  """When True the command is written by someone else (IK) and never resampled."""

@@ -1,0 +1,118 @@
+"""Reward terms: f(env, ...) -> (num_envs,). Weights and the step dt are applied by the manager."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from coordex.mdp import state
+
+
+def is_alive(env: Any) -> torch.Tensor:
+  return (~env.termination_manager.terminated).float()
+
+
+def is_terminated(env: Any) -> torch.Tensor:
+  """1 on failure terminations (not time-outs): use a negative weight to penalize them."""
+  return env.termination_manager.terminated.float()
+
+
+def track_lin_vel_xy_exp(env: Any, std: float, command: str = "base_velocity", entity: str = "robot") -> torch.Tensor:
+  cmd = env.command_manager.get(command)
+  error = torch.sum(torch.square(cmd[:, :2] - state.root_lin_vel_b(env, entity)[:, :2]), dim=1)
+  return torch.exp(-error / std**2)
+
+
+def track_ang_vel_z_exp(env: Any, std: float, command: str = "base_velocity", entity: str = "robot") -> torch.Tensor:
+  cmd = env.command_manager.get(command)
+  error = torch.square(cmd[:, 2] - state.root_ang_vel_b(env, entity)[:, 2])
+  return torch.exp(-error / std**2)
+
+
+def lin_vel_z_l2(env: Any, entity: str = "robot") -> torch.Tensor:
+  return torch.square(state.root_lin_vel_b(env, entity)[:, 2])
+
+
+def ang_vel_xy_l2(env: Any, entity: str = "robot") -> torch.Tensor:
+  return torch.sum(torch.square(state.root_ang_vel_b(env, entity)[:, :2]), dim=1)
+
+
+def flat_orientation_l2(env: Any, entity: str = "robot") -> torch.Tensor:
+  return torch.sum(torch.square(state.projected_gravity_b(env, entity)[:, :2]), dim=1)
+
+
+def action_rate_l2(env: Any) -> torch.Tensor:
+  am = env.action_manager
+  return torch.sum(torch.square(am.action - am.prev_action), dim=1)
+
+
+def joint_vel_l2(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
+  return torch.sum(torch.square(state.joint_vel(env, entity, state.joint_ids(env, entity, joint_names))), dim=1)
+
+
+def joint_acc_l2(env: Any, entity: str = "robot") -> torch.Tensor:
+  return torch.sum(torch.square(env.sim.qacc[:, env.scene[entity].joint_dof_adr]), dim=1)
+
+
+def joint_torques_l2(env: Any, entity: str = "robot") -> torch.Tensor:
+  return torch.sum(torch.square(env.sim.actuator_force[:, env.scene[entity].actuator_ids]), dim=1)
+
+
+def joint_pos_limits(env: Any, entity: str = "robot", margin: float = 0.0) -> torch.Tensor:
+  """How far joints are past their limits (shrunk by `margin` rad), summed."""
+  ent = env.scene[entity]
+  q = state.joint_pos(env, entity)
+  low, high = ent.joint_limits[:, 0] + margin, ent.joint_limits[:, 1] - margin
+  limited = ent.joint_limits[:, 1] > ent.joint_limits[:, 0]
+  violation = (low - q).clamp(min=0) + (q - high).clamp(min=0)
+  return torch.sum(violation * limited, dim=1)
+
+
+def joint_deviation_l1(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
+  ids = state.joint_ids(env, entity, joint_names)
+  deviation = state.joint_pos(env, entity, ids) - env.scene[entity].default_joint_pos[:, ids]
+  return torch.sum(torch.abs(deviation), dim=1)
+
+
+def joint_pos_target_l2(env: Any, target: float, entity: str, joint_names: tuple[str, ...]) -> torch.Tensor:
+  q = state.joint_pos(env, entity, state.joint_ids(env, entity, joint_names))
+  return torch.sum(torch.square(q - target), dim=1)
+
+
+def base_height_l2(env: Any, target: float, entity: str = "robot") -> torch.Tensor:
+  return torch.square(state.root_pos_w(env, entity)[:, 2] - target)
+
+
+def contact_found(env: Any, sensor: str) -> torch.Tensor:
+  """1 where the contact sensor sees any contact."""
+  s = env.scene.sensor(sensor)
+  return (env.sim.sensordata[:, s.adr] > 0).float()
+
+
+class FeetAirTime:
+  """Reward each foot's swing duration (minus threshold) at touch-down, while motion is commanded.
+
+  A class term: it keeps per-foot air timers between steps. Params: sensors (foot contact sensor
+  names), threshold (s), command (velocity command name).
+  """
+
+  def __init__(self, env: Any, cfg: Any):
+    n_feet = len(cfg.params["sensors"])
+    self.air = torch.zeros(env.num_envs, n_feet, device=env.device)
+    self.was_contact = torch.ones(env.num_envs, n_feet, dtype=torch.bool, device=env.device)
+    self.adrs = [env.scene.sensor(s).adr for s in cfg.params["sensors"]]
+
+  def __call__(self, env: Any, sensors: tuple[str, ...], threshold: float, command: str = "base_velocity"):
+    contact = env.sim.sensordata[:, self.adrs] > 0
+    first_contact = contact & ~self.was_contact
+    self.air += env.step_dt
+    reward = torch.sum((self.air - threshold) * first_contact, dim=1)
+    self.air = torch.where(contact, torch.zeros_like(self.air), self.air)
+    self.was_contact = contact
+    moving = torch.linalg.norm(env.command_manager.get(command)[:, :2], dim=1) > 0.1
+    return reward * moving
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self.air[env_ids] = 0.0
+    self.was_contact[env_ids] = True

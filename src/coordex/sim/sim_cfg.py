@@ -1,0 +1,45 @@
+"""Physics settings of a scene: step, solver, contact buffers, per-world fields."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class SimCfg:
+  """How the MuJoCo-Warp model is stepped."""
+
+  timestep: float = 1.0 / 240.0
+  """Physics step in seconds."""
+  integrator: str = "implicitfast"
+  """MuJoCo integrator: euler, implicit or implicitfast."""
+  solver: str = "newton"
+  """Constraint solver: newton or cg."""
+  iterations: int = 10
+  """Constraint solver iterations per physics step."""
+  ls_iterations: int = 20
+  """Line-search iterations per solver iteration."""
+  cone: str = "pyramidal"
+  """Friction cone: pyramidal or elliptic."""
+  impratio: float = 1.0
+  """Ratio of frictional to normal constraint impedance (>1 makes grasps stick)."""
+  nconmax: int | None = None
+  """Contacts allocated per world (None: MuJoCo-Warp's estimate from the home pose)."""
+  njmax: int | None = None
+  """Constraint rows allocated per world (None: MuJoCo-Warp's estimate)."""
+  per_world_fields: tuple[str, ...] = ()
+  """Model fields given one copy per world, so events can randomize them (e.g. geom_friction)."""
+  use_graph: bool = True
+  """Capture the control step (all substeps) once and replay it (CUDA graph; also on Warp's cpu device)."""
+
+  def __post_init__(self) -> None:
+    if self.timestep <= 0:
+      raise ValueError(f"sim.timestep must be positive seconds, got {self.timestep}")
+    for name, allowed in (
+      ("integrator", ("euler", "implicit", "implicitfast")),
+      ("solver", ("newton", "cg")),
+      ("cone", ("pyramidal", "elliptic")),
+    ):
+      value = getattr(self, name)
+      if value not in allowed:
+        raise ValueError(f"sim.{name}={value!r} is not supported; choose one of {allowed}")

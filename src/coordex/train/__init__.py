@@ -1,0 +1,1 @@
+"""Training glue: PPO settings, config overrides, checkpoints and the runner."""

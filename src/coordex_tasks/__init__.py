@@ -1,0 +1,3 @@
+"""Bundled tasks; importing this package registers them."""
+
+from coordex_tasks import cartpole  # noqa: F401
