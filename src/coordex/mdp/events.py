@@ -86,10 +86,20 @@ def randomize_friction(
   friction_range: tuple[float, float],
   entity: str = "robot",
   geom_names: tuple[str, ...] = (".*",),
+  include_ground: bool = True,
 ) -> None:
-  """Sliding friction of the entity's geoms drawn uniformly per world (needs geom_friction per world)."""
+  """Sliding friction of the entity's geoms drawn uniformly per world (needs geom_friction per world).
+
+  MuJoCo gives a contact the larger friction of its two geoms, so with include_ground the ground
+  plane of that world gets the same value: the drawn friction is then what robot-ground contacts use.
+  """
   ent = env.scene[entity]
   geoms = ent.geom_ids[ent.find_geoms(geom_names)[0]]
+  if include_ground:
+    ground = env.scene.ground_geom_id
+    if ground is None:
+      raise ValueError("randomize_friction(include_ground=True) needs scene.ground=True")
+    geoms = torch.cat([geoms, torch.tensor([ground], device=geoms.device)])
   friction = env.sim.model_field("geom_friction")
   value = _sample(friction_range, (env_ids.numel(), 1), env.device)
   friction[env_ids[:, None], geoms, 0] = value

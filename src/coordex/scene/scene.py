@@ -53,7 +53,7 @@ class Entity:
     jnt_ids, jnt_names = owned(mujoco.mjtObj.mjOBJ_JOINT, mjm.njnt)
     act_ids, self.actuator_names = owned(mujoco.mjtObj.mjOBJ_ACTUATOR, mjm.nu)
     if not body_ids:
-      raise ValueError(f"entity {name!r} has no bodies in the compiled scene")
+      raise ValueError(f"entity {name!r} has no named bodies in the compiled scene (give its bodies names)")
 
     free = [j for j in jnt_ids if mjm.jnt_type[j] == int(mujoco.mjtJoint.mjJNT_FREE)]
     joints = [(j, n) for j, n in zip(jnt_ids, jnt_names) if mjm.jnt_type[j] in _HINGE_OR_SLIDE]
@@ -132,6 +132,8 @@ class Scene:
       for i in range(self.mj_model.nsensor)
     }
     self.default_qpos = self._default_qpos(device)
+    ground = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    self.ground_geom_id: int | None = ground if ground >= 0 else None
 
   def __getitem__(self, name: str) -> Entity:
     if name not in self.entities:

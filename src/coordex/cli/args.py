@@ -1,0 +1,50 @@
+"""Shared parsing of `name=value` command lines into CLI options and config overrides."""
+
+from __future__ import annotations
+
+import sys
+
+from coordex.envs.registry import TaskCfg, list_tasks, make_task_cfg
+from coordex.sim.devices import default_device
+from coordex.train.overrides import OverrideError, apply_overrides
+
+CPU_NUM_ENVS = 16
+"""Worlds used on a machine without a GPU unless scene.num_envs is given."""
+
+
+def split_args(argv: list[str], options: dict[str, str | None]) -> tuple[dict[str, str | None], list[str]]:
+  """Pull the CLI's own `name=value` options out of argv; the rest are config overrides."""
+  found = dict(options)
+  overrides = []
+  for arg in argv:
+    if arg in ("-h", "--help"):
+      raise SystemExit(0)
+    if "=" not in arg:
+      raise SystemExit(f"error: argument {arg!r} is not name=value (options: {sorted(options)}, or a config key)")
+    name, value = arg.split("=", 1)
+    if name in options:
+      found[name] = value
+    else:
+      overrides.append(arg)
+  return found, overrides
+
+
+def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
+  """The task's config with overrides applied and the device chosen; exits with a clear message on bad input."""
+  if not task:
+    raise SystemExit(f"error: give task=NAME; registered tasks: {', '.join(list_tasks())}")
+  try:
+    cfg = make_task_cfg(task)
+    cfg = apply_overrides(cfg, overrides)
+  except (KeyError, OverrideError, ValueError) as err:
+    raise SystemExit(f"error: {err.args[0] if err.args else err}") from None
+  keys = {o.split("=", 1)[0] for o in overrides}
+  if "device" not in keys:
+    cfg.device = default_device()
+    if cfg.device == "cpu":
+      message = "no CUDA GPU found: running on the cpu"
+      if "scene.num_envs" not in keys and cfg.scene.num_envs > CPU_NUM_ENVS:
+        cfg.scene.num_envs = CPU_NUM_ENVS
+        message += f" with {CPU_NUM_ENVS} worlds (set scene.num_envs=N and device=... to choose)"
+      print(message, file=sys.stderr, flush=True)
+  return cfg

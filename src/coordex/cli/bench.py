@@ -1,0 +1,108 @@
+"""coordex-bench task=NAME [num_envs=8,1024,...] [steps=200] [warmup=20] [json=out.json] [key=value ...]
+
+Env steps/s of the full environment (actions, physics, managers, resets, observations; zero
+actions, no policy) against raw physics of the same scene (the captured control-step graph alone),
+both counted in control steps x worlds per second; their ratio is the framework's overhead.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import subprocess
+import sys
+import time
+
+from coordex.cli.args import build_task_cfg, split_args
+
+USAGE = __doc__
+
+
+def _sync(env) -> None:
+  import torch
+  import warp as wp
+
+  if env.device.type == "cuda":
+    torch.cuda.synchronize(env.device)
+  wp.synchronize()
+
+
+def measure(cfg, steps: int, warmup: int) -> dict:
+  import torch
+
+  from coordex.envs.rl_env import ManagerBasedRlEnv
+
+  env = ManagerBasedRlEnv(cfg)
+  action = torch.zeros(env.num_envs, env.action_manager.action_dim, device=env.device)
+  for _ in range(warmup):
+    env.step(action)
+  _sync(env)
+  start = time.perf_counter()
+  for _ in range(steps):
+    env.step(action)
+  _sync(env)
+  env_time = time.perf_counter() - start
+  for _ in range(warmup):
+    env.sim.step()
+  _sync(env)
+  start = time.perf_counter()
+  for _ in range(steps):
+    env.sim.step()
+  _sync(env)
+  physics_time = time.perf_counter() - start
+  n = env.num_envs
+  return {
+    "num_envs": n,
+    "env_steps_per_s": n * steps / env_time,
+    "physics_steps_per_s": n * steps / physics_time,
+    "substeps_per_s": n * steps * cfg.decimation / physics_time,
+    "ms_per_env_step": 1e3 * env_time / steps,
+    "ms_per_physics_step": 1e3 * physics_time / steps,
+    "ratio": physics_time / env_time,
+    "sim_faults": env.sim_faults,
+  }
+
+
+def _commit() -> str:
+  try:
+    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+  except OSError:
+    return "unknown"
+
+
+def main(argv: list[str] | None = None) -> None:
+  argv = sys.argv[1:] if argv is None else argv
+  if not argv or argv[0] in ("-h", "--help"):
+    print(USAGE)
+    return
+  opts, overrides = split_args(argv, {"task": None, "num_envs": "8", "steps": "200", "warmup": "20", "json": None})
+  counts = [int(n) for n in opts["num_envs"].split(",")]
+  rows = []
+  for n in counts:
+    cfg = build_task_cfg(opts["task"], overrides + [f"scene.num_envs={n}"])
+    rows.append(measure(cfg, int(opts["steps"]), int(opts["warmup"])))
+  import torch
+
+  device = cfg.device
+  card = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else platform.processor() or "cpu"
+  s = cfg.sim
+  header = (
+    f"task {opts['task']}  device {device} ({card})  commit {_commit()}\n"
+    f"physics dt {s.timestep:.5f} s x decimation {cfg.decimation}; solver {s.solver} it {s.iterations} "
+    f"ls {s.ls_iterations} cone {s.cone} nconmax {s.nconmax} njmax {s.njmax}"
+  )
+  print(header)
+  print(f"{'nworld':>8} {'env steps/s':>12} {'physics steps/s':>16} {'env/physics':>12} {'ms/env step':>12}")
+  for r in rows:
+    print(
+      f"{r['num_envs']:>8} {r['env_steps_per_s']:>12.0f} {r['physics_steps_per_s']:>16.0f} "
+      f"{r['ratio']:>12.2f} {r['ms_per_env_step']:>12.2f}"
+    )
+  if opts["json"]:
+    meta = {"task": opts["task"], "device": device, "card": card, "commit": _commit(), "sim": vars(s)}
+    with open(opts["json"], "w") as f:
+      json.dump({"meta": meta, "rows": rows}, f, indent=2, default=str)
+
+
+if __name__ == "__main__":
+  main()

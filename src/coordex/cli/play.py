@@ -1,0 +1,46 @@
+"""coordex-play checkpoint=PATH [steps=600] [video=out.mp4] [viewer=auto|true|false] [key=value ...]
+
+Runs a trained policy headless (prints the episode returns); video= writes an mp4 of world 0;
+viewer=true opens MuJoCo's interactive viewer (needs a display; auto opens it when one exists).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from coordex.cli.args import build_task_cfg, split_args
+from coordex.train.checkpoint import latest_checkpoint, read_run_info
+
+USAGE = __doc__
+
+
+def main(argv: list[str] | None = None) -> None:
+  argv = sys.argv[1:] if argv is None else argv
+  if not argv or argv[0] in ("-h", "--help"):
+    print(USAGE)
+    return
+  opts, overrides = split_args(argv, {"checkpoint": None, "steps": "600", "video": None, "viewer": "false"})
+  if not opts["checkpoint"]:
+    raise SystemExit("error: give checkpoint=PATH (a model_<it>.pt or its run folder)")
+  path = Path(opts["checkpoint"])
+  if not path.exists():
+    raise SystemExit(f"error: checkpoint={path} does not exist")
+  checkpoint = latest_checkpoint(path)
+  info = read_run_info(checkpoint)
+  keys = {o.split("=", 1)[0] for o in overrides}
+  defaults = [] if "scene.num_envs" in keys else ["scene.num_envs=1"]
+  cfg = build_task_cfg(info["task"], info["overrides"] + defaults + overrides)
+  viewer = opts["viewer"] == "true" or (opts["viewer"] == "auto" and bool(os.environ.get("DISPLAY")))
+  if viewer and not os.environ.get("DISPLAY"):
+    raise SystemExit("error: viewer=true needs a display (DISPLAY is unset); use video=out.mp4 instead")
+
+  from coordex.train.play import play
+
+  returns = play(cfg, checkpoint, info, int(opts["steps"]), video=opts["video"], viewer=viewer)
+  print(f"{len(returns)} episodes finished; mean return {sum(returns) / max(len(returns), 1):.3f}")
+
+
+if __name__ == "__main__":
+  main()

@@ -1,0 +1,46 @@
+"""coordex-train task=NAME [key=value ...] [resume=RUN_DIR] [log_root=logs] | coordex-train list"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from coordex.cli.args import build_task_cfg, split_args
+from coordex.envs.registry import list_tasks
+from coordex.train.checkpoint import latest_checkpoint, read_run_info
+
+USAGE = __doc__
+
+
+def main(argv: list[str] | None = None) -> None:
+  argv = sys.argv[1:] if argv is None else argv
+  if not argv or argv[0] in ("-h", "--help"):
+    print(USAGE)
+    print("tasks:", ", ".join(list_tasks()))
+    return
+  if argv[0] in ("list", "--list"):
+    print("\n".join(list_tasks()))
+    return
+  opts, overrides = split_args(argv, {"task": None, "resume": None, "log_root": "logs", "onnx": "true"})
+  resume = Path(opts["resume"]) if opts["resume"] else None
+  task = opts["task"]
+  if resume is not None:
+    if not resume.exists():
+      raise SystemExit(f"error: resume={resume} does not exist; give a run folder or a model_<it>.pt file")
+    info = read_run_info(latest_checkpoint(resume))
+    if task and task != info["task"]:
+      raise SystemExit(f"error: resume={resume} is a {info['task']!r} run, not {task!r}")
+    task = info["task"]
+    overrides = info["overrides"] + overrides  # the run's own settings first, then any new ones
+  cfg = build_task_cfg(task, overrides)
+
+  from coordex.train.runner import train  # torch/rsl-rl import is slow: only after the args are valid
+
+  try:
+    train(cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=opts["onnx"] == "true")
+  except KeyboardInterrupt:
+    raise SystemExit(130) from None
+
+
+if __name__ == "__main__":
+  main()

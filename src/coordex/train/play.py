@@ -1,0 +1,65 @@
+"""Roll out a trained policy: headless, into an mp4, or in the interactive viewer."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from coordex.envs.registry import TaskCfg
+from coordex.envs.rl_env import ManagerBasedRlEnv
+from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
+from coordex.train.checkpoint import check_compatible
+from coordex.train.runner import CoordexRunner
+
+
+def load_policy(env: ManagerBasedRlEnv, cfg: TaskCfg, checkpoint: Path, info: dict[str, Any]):
+  """The actor of `checkpoint`, after checking it fits this env."""
+  vec_env = RslRlVecEnv(env)
+  check_compatible(info, env.observation_manager.group_dims, vec_env.num_actions, cfg.task_name)
+  runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=None, device=str(env.device))
+  runner.load(str(checkpoint), map_location=str(env.device))
+  return vec_env, runner.get_inference_policy(device=str(env.device))
+
+
+def play(cfg: TaskCfg, checkpoint: Path, info: dict, steps: int, video: str | None = None, viewer: bool = False):
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  frames, renderer, handle = [], None, None
+  if video:
+    from coordex.utils.render import WorldRenderer
+
+    renderer = WorldRenderer(env)
+  if viewer:
+    import mujoco.viewer
+
+    from coordex.utils.render import WorldRenderer
+
+    mirror = WorldRenderer(env)
+    handle = mujoco.viewer.launch_passive(mirror.model, mirror.data)
+  returns, running = [], torch.zeros(env.num_envs, device=env.device)
+  obs = vec_env.get_observations()
+  fps_every = max(1, round(1 / (30 * env.step_dt)))
+  with torch.inference_mode():
+    for step in range(steps):
+      obs, reward, dones, _ = vec_env.step(policy(obs))
+      running += reward
+      for i in dones.nonzero(as_tuple=False).squeeze(-1).tolist():
+        returns.append(float(running[i]))
+        running[i] = 0.0
+      if renderer is not None and step % fps_every == 0:
+        frames.append(renderer.render())
+      if handle is not None:
+        if not handle.is_running():
+          break
+        mirror.sync()
+        handle.sync()
+        time.sleep(env.step_dt)
+  if renderer is not None:
+    import imageio.v2 as imageio
+
+    imageio.mimsave(video, frames, fps=round(1 / (env.step_dt * fps_every)))
+    print(f"wrote {video} ({len(frames)} frames)")
+  return returns

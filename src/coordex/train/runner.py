@@ -1,0 +1,107 @@
+"""Train a registered task with rsl-rl's OnPolicyRunner: logs, checkpoints, resume, ONNX export."""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import random
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from coordex.envs.registry import TaskCfg
+from coordex.envs.rl_env import ManagerBasedRlEnv
+from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
+from coordex.train.checkpoint import check_compatible, latest_checkpoint, read_run_info, write_run_files
+
+
+def seed_everything(seed: int) -> None:
+  random.seed(seed)
+  np.random.seed(seed)
+  torch.manual_seed(seed)
+
+
+class CoordexRunner(OnPolicyRunner):
+  """OnPolicyRunner that prints one progress line per iteration (the full report goes to train.log)."""
+
+  def __init__(self, env: RslRlVecEnv, train_cfg: dict, log_dir: str | None, device: str):
+    super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+    self._full_log = Path(log_dir) / "train.log" if log_dir else None
+    rsl_log = self.logger.log
+
+    def log(**kwargs):
+      if self._full_log is None:
+        return rsl_log(**kwargs)
+      with open(self._full_log, "a") as sink, contextlib.redirect_stdout(sink):
+        rsl_log(**kwargs)
+      self._print_progress(kwargs["it"], kwargs["start_it"], kwargs["total_it"])
+
+    self.logger.log = log
+
+  def _print_progress(self, it: int, start_it: int, total_it: int) -> None:
+    lg = self.logger
+    done = it + 1 - start_it
+    steps = self.cfg["num_steps_per_env"] * self.env.num_envs * done
+    rate = steps / max(lg.tot_time, 1e-9)
+    eta = lg.tot_time / done * (total_it - it - 1)
+    reward = f"{statistics.mean(lg.rewbuffer):9.2f}" if lg.rewbuffer else "      n/a"
+    length = f"{statistics.mean(lg.lenbuffer):7.1f}" if lg.lenbuffer else "    n/a"
+    print(
+      f"it {it + 1:>5}/{total_it}  steps/s {rate:>9.0f}  mean reward {reward}  ep len {length}  "
+      f"ETA {datetime.timedelta(seconds=int(eta))}",
+      flush=True,
+    )
+
+
+def make_run_dir(cfg: TaskCfg, log_root: Path) -> Path:
+  name = cfg.agent.experiment_name or cfg.task_name
+  stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+  suffix = f"_{cfg.agent.run_name}" if cfg.agent.run_name else ""
+  return log_root / name / f"{stamp}{suffix}"
+
+
+def train(
+  cfg: TaskCfg,
+  overrides: list[str],
+  log_root: Path = Path("logs"),
+  resume: Path | None = None,
+  export_onnx: bool = True,
+) -> Path:
+  """Train until cfg.agent.max_iterations (counting a resumed run's earlier iterations). Returns the run folder."""
+  seed_everything(cfg.seed)
+  env = ManagerBasedRlEnv(cfg)
+  print(env.describe(), flush=True)
+  vec_env = RslRlVecEnv(env)
+  obs_dims = env.observation_manager.group_dims
+  checkpoint = None
+  if resume is not None:
+    checkpoint = latest_checkpoint(resume)
+    check_compatible(read_run_info(checkpoint), obs_dims, vec_env.num_actions, cfg.task_name)
+    run_dir = checkpoint.parent
+  else:
+    run_dir = make_run_dir(cfg, log_root)
+  write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions)
+  runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=str(run_dir), device=str(env.device))
+  if checkpoint is not None:
+    runner.load(str(checkpoint), map_location=str(env.device))
+    print(f"resumed from {checkpoint} at iteration {runner.current_learning_iteration}", flush=True)
+  remaining = cfg.agent.max_iterations - runner.current_learning_iteration
+  start = time.time()
+  try:
+    if remaining > 0:
+      runner.learn(num_learning_iterations=remaining, init_at_random_ep_len=checkpoint is None)
+    else:
+      print(f"nothing to do: already at iteration {runner.current_learning_iteration} of {cfg.agent.max_iterations}")
+  except KeyboardInterrupt:
+    path = run_dir / f"model_{runner.current_learning_iteration}.pt"
+    runner.save(str(path))
+    print(f"\ninterrupted: saved {path}; continue with resume={run_dir}", flush=True)
+    raise
+  print(f"trained {remaining} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
+  if export_onnx:
+    runner.export_policy_to_onnx(str(run_dir / "exported"), filename="policy.onnx")
+  return run_dir

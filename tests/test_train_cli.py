@@ -1,0 +1,56 @@
+"""coordex-train / coordex-play end to end: checkpoints with their config, resume, play, ONNX."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from coordex.cli import play as play_cli
+from coordex.cli import train as train_cli
+
+FAST = ["scene.num_envs=8", "agent.num_steps_per_env=8", "agent.save_interval=2", "device=cpu"]
+
+
+def _run_dir(log_root: Path) -> Path:
+  (run,) = (log_root / "Cartpole").iterdir()
+  return run
+
+
+def test_train_writes_config_and_checkpoints_then_resume_continues(tmp_path: Path, capsys):
+  train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=3", *FAST])
+  run = _run_dir(tmp_path)
+  info = json.loads((run / "task.json").read_text())
+  assert info["task"] == "Cartpole" and "agent.max_iterations=3" in info["overrides"]
+  assert info["obs_dims"] == {"actor": 4, "critic": 4} and info["action_dim"] == 1
+  resolved = json.loads((run / "config.json").read_text())
+  assert resolved["scene"]["num_envs"] == 8 and resolved["rewards"]["alive"]["weight"] == 1.0
+  assert (run / "exported" / "policy.onnx").stat().st_size > 0
+  assert torch.load(run / "model_2.pt", weights_only=False)["iter"] == 2
+  assert "it     3/3" in capsys.readouterr().out
+
+  train_cli.main([f"resume={run}", "agent.max_iterations=5", "onnx=false"])
+  out = capsys.readouterr().out
+  assert "resumed from" in out and "at iteration 2" in out
+  assert torch.load(run / "model_4.pt", weights_only=False)["iter"] == 4
+  assert "it     5/5" in out
+
+
+def test_play_runs_a_checkpoint_and_rejects_a_mismatched_env(tmp_path: Path, capsys):
+  train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=1", "onnx=false", *FAST])
+  run = _run_dir(tmp_path)
+  play_cli.main([f"checkpoint={run}", "steps=20"])
+  assert "episodes finished" in capsys.readouterr().out
+  with pytest.raises(ValueError, match="do not match"):
+    play_cli.main([f"checkpoint={run}", "steps=5", "observations.actor.joint_vel=None"])
+
+
+def test_train_reports_bad_input_clearly(tmp_path: Path):
+  with pytest.raises(SystemExit, match="unknown task 'Nope'"):
+    train_cli.main(["task=Nope"])
+  with pytest.raises(SystemExit, match="valid keys"):
+    train_cli.main(["task=Cartpole", "agent.max_iteration=3"])
+  with pytest.raises(SystemExit, match="does not exist"):
+    train_cli.main([f"resume={tmp_path / 'missing'}"])
