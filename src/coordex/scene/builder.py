@@ -18,6 +18,9 @@ def build_spec(cfg: SceneCfg) -> mujoco.MjSpec:
   spec = mujoco.MjSpec()
   spec.modelname = "coordex_scene"
   spec.compiler.autolimits = True
+  spec.worldbody.add_light(
+    name="sun", pos=(0, 0, 3.0), dir=(0, 0, -1), type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False
+  )
   if cfg.ground:
     _add_ground(spec, cfg.ground_friction)
   for name, entity in cfg.entities.items():
@@ -101,9 +104,6 @@ def _add_ground(spec: mujoco.MjSpec, friction: tuple[float, float, float]) -> No
   material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture.name
   spec.worldbody.add_geom(
     name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(0.0, 0.0, 0.05), material="grid", friction=friction,
-  )
-  spec.worldbody.add_light(
-    name="sun", pos=(0, 0, 3.0), dir=(0, 0, -1), type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False
   )
 
 
