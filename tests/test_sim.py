@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import mujoco
 import pytest
 import torch
@@ -17,22 +19,24 @@ BOX_XML = """
 </mujoco>
 """
 NUM_WORLDS = 4
+# CI runs these on the cpu; COORDEX_TEST_DEVICE=cuda:0 runs the same checks on a GPU.
+DEVICE = os.environ.get("COORDEX_TEST_DEVICE", "cpu")
 
 
 def make_sim(use_graph: bool = True, per_world_fields: tuple[str, ...] = ()) -> tuple[Scene, Simulation]:
   box = EntityCfg(spec_fn=lambda: mujoco.MjSpec.from_string(BOX_XML), init_state=InitialStateCfg(pos=(0, 0, 0.1)))
-  scene = Scene(SceneCfg(num_envs=NUM_WORLDS, entities={"box": box}), torch.device("cpu"))
+  scene = Scene(SceneCfg(num_envs=NUM_WORLDS, entities={"box": box}), torch.device(DEVICE))
   cfg = SimCfg(timestep=0.005, use_graph=use_graph, per_world_fields=per_world_fields, nconmax=16, njmax=64)
-  sim = Simulation(scene.mj_model, cfg, NUM_WORLDS, "cpu", substeps=4)
-  ids = torch.arange(NUM_WORLDS)
-  sim.reset(ids, scene.default_qpos.expand(NUM_WORLDS, -1), torch.zeros(NUM_WORLDS, sim.qvel.shape[1]))
+  sim = Simulation(scene.mj_model, cfg, NUM_WORLDS, DEVICE, substeps=4)
+  ids = torch.arange(NUM_WORLDS, device=DEVICE)
+  sim.reset(ids, scene.default_qpos.expand(NUM_WORLDS, -1), torch.zeros(NUM_WORLDS, sim.qvel.shape[1], device=DEVICE))
   sim.forward()
   return scene, sim
 
 
 def slide(sim: Simulation, speeds: list[float]) -> None:
   """Give each world's box a different horizontal speed, so the worlds differ."""
-  sim.qvel[:, 0] = torch.tensor(speeds)
+  sim.qvel[:, 0] = torch.tensor(speeds, device=sim.qvel.device)
 
 
 def test_graph_replay_equals_eager_stepping():
@@ -58,15 +62,15 @@ def test_reset_of_a_subset_leaves_other_worlds_bit_identical():
   for _ in range(10):
     reset_sim.step()
     twin_sim.step()
-  ids = torch.tensor([1, 2])
-  reset_sim.reset(ids, scene.default_qpos.expand(2, -1), torch.zeros(2, reset_sim.qvel.shape[1]))
+  ids = torch.tensor([1, 2], device=DEVICE)
+  reset_sim.reset(ids, scene.default_qpos.expand(2, -1), torch.zeros(2, reset_sim.qvel.shape[1], device=DEVICE))
   reset_sim.forward()
   assert torch.equal(reset_sim.qpos[ids], scene.default_qpos.expand(2, -1))
   assert torch.all(reset_sim.time[ids] == 0)
   for _ in range(10):
     reset_sim.step()
     twin_sim.step()
-  others = torch.tensor([0, 3])
+  others = torch.tensor([0, 3], device=DEVICE)
   assert torch.equal(reset_sim.qpos[others], twin_sim.qpos[others])
   assert torch.equal(reset_sim.qvel[others], twin_sim.qvel[others])
   assert not torch.equal(reset_sim.qpos[ids], twin_sim.qpos[ids])
@@ -85,7 +89,7 @@ def test_per_world_friction_changes_only_that_world():
     baseline.step()
   travelled = sim.qpos[:, 0]
   assert travelled[2] > travelled[0] + 0.2, "low friction world must slide further"
-  same = torch.tensor([0, 1, 3])
+  same = torch.tensor([0, 1, 3], device=DEVICE)
   assert torch.equal(sim.qpos[same], baseline.qpos[same])
 
 
@@ -111,8 +115,8 @@ def _boxes_sim(nconmax: int, njmax: int) -> Simulation:
     for i in range(6)
   ) + "</worldbody></mujoco>"
   boxes = EntityCfg(spec_fn=lambda: mujoco.MjSpec.from_string(xml))
-  scene = Scene(SceneCfg(num_envs=2, entities={"boxes": boxes}), torch.device("cpu"))
-  sim = Simulation(scene.mj_model, SimCfg(timestep=0.005, nconmax=nconmax, njmax=njmax), 2, "cpu", substeps=1)
+  scene = Scene(SceneCfg(num_envs=2, entities={"boxes": boxes}), torch.device(DEVICE))
+  sim = Simulation(scene.mj_model, SimCfg(timestep=0.005, nconmax=nconmax, njmax=njmax), 2, DEVICE, substeps=1)
   sim.qpos[1, 2::7] = 5.0
   sim.forward()
   return sim
@@ -137,4 +141,16 @@ def test_contact_pool_overflow_flags_every_world():
 def test_reset_checks_state_shapes():
   scene, sim = make_sim()
   with pytest.raises(ValueError, match="qpos"):
-    sim.reset(torch.tensor([0]), scene.default_qpos[None, :3], torch.zeros(1, sim.qvel.shape[1]))
+    sim.reset(torch.tensor([0], device=DEVICE), scene.default_qpos[None, :3], torch.zeros(1, sim.qvel.shape[1], device=DEVICE))
+
+
+def test_contacts_view_reports_the_pairs_of_each_world():
+  scene, sim = make_sim()
+  sim.qpos[1, 2] = 3.0  # world 1: box in the air
+  sim.forward()
+  contacts = sim.contacts()
+  worlds = set(contacts.world.tolist())
+  assert worlds == {0, 2, 3}
+  pair = {scene.ground_geom_id, int(scene["box"].geom_ids[0])}
+  assert all(set(g) == pair for g in contacts.geom.tolist())
+  assert torch.all(contacts.normal[:, 2] > 0.99)  # ground normal points up

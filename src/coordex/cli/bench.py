@@ -8,6 +8,7 @@ both counted in control steps x worlds per second; their ratio is the framework'
 from __future__ import annotations
 
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -63,6 +64,15 @@ def measure(cfg, steps: int, warmup: int) -> dict:
   }
 
 
+def _cpu_name() -> str:
+  try:
+    with open("/proc/cpuinfo") as f:
+      model = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), "cpu")
+  except OSError:
+    model = platform.processor() or "cpu"
+  return f"{model}, {os.cpu_count()} cores"
+
+
 def _commit() -> str:
   try:
     return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
@@ -84,7 +94,7 @@ def main(argv: list[str] | None = None) -> None:
   import torch
 
   device = cfg.device
-  card = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else platform.processor() or "cpu"
+  card = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else _cpu_name()
   s = cfg.sim
   header = (
     f"task {opts['task']}  device {device} ({card})  commit {_commit()}\n"

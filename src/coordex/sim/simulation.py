@@ -8,6 +8,7 @@ Warp's buffers, so writing `sim.ctrl[:] = ...` is what the next physics step rea
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 
 import mujoco
 import mujoco_warp as mjw
@@ -58,6 +59,24 @@ def apply_sim_options(mjm: mujoco.MjModel, cfg: SimCfg) -> None:
   mjm.opt.iterations = cfg.iterations
   mjm.opt.ls_iterations = cfg.ls_iterations
   mjm.opt.impratio = cfg.impratio
+
+
+@dataclass(frozen=True)
+class Contacts:
+  """Views of MuJoCo-Warp's shared contact pool, cut to the contacts found in the last step."""
+
+  world: torch.Tensor
+  """(ncon,) world of each contact."""
+  geom: torch.Tensor
+  """(ncon, 2) geom ids of the pair."""
+  dist: torch.Tensor
+  """(ncon,) signed distance (negative: penetration)."""
+  pos: torch.Tensor
+  """(ncon, 3) contact point in the world frame."""
+  normal: torch.Tensor
+  """(ncon, 3) contact normal (first row of the contact frame)."""
+  efc_address: torch.Tensor
+  """(ncon,) first constraint row of the contact (-1: excluded by margin/gap)."""
 
 
 class Simulation:
@@ -127,7 +146,18 @@ class Simulation:
     self.mocap_quat = t(d.mocap_quat)
     self.time = t(d.time)
     self.overflow = t(d.overflow)
+    self._nacon = t(d.nacon)
     self._reset_mask_t = t(self._reset_mask)
+
+  def contacts(self) -> Contacts:
+    """The active contacts of all worlds (one pool; each row says its world)."""
+    n = int(self._nacon[0])
+    c = self.data.contact
+    t = wp.to_torch
+    return Contacts(
+      world=t(c.worldid)[:n], geom=t(c.geom)[:n], dist=t(c.dist)[:n], pos=t(c.pos)[:n],
+      normal=t(c.frame)[:n, 0], efc_address=t(c.efc_address)[:n, 0],
+    )
 
   def model_field(self, name: str) -> torch.Tensor:
     """Torch view of a model field, shape (num_worlds, ...) if it was made per-world."""
