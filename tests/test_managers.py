@@ -305,7 +305,9 @@ class PoleFirstActions:
   pole: mdp.JointPositionActionCfg = term(
     mdp.JointPositionActionCfg, entity="cartpole", joint_names=("hinge",), scale=0.5, clip=(-1.0, 1.0)
   )
-  cart: mdp.JointPositionActionCfg = term(mdp.JointPositionActionCfg, entity="cartpole", joint_names=("slider",), scale=2.0)
+  cart: mdp.JointPositionActionCfg = term(
+    mdp.JointPositionActionCfg, entity="cartpole", joint_names=("slider",), scale=2.0
+  )
 
 
 @dataclass
@@ -349,6 +351,30 @@ def test_joint_position_action_targets_clip_and_actuator_index():
   torch.testing.assert_close(env.sim.ctrl[:, slider_act], expected_slider)
   # The raw (unclipped) action is kept for rate penalties and last-action observations.
   torch.testing.assert_close(env.action_manager.terms["pole"].raw_action[:, 0], pole)
+
+
+def test_joint_position_action_maps_joint_to_its_actuator():
+  # Only the hinge (joint 1) is actuated, so its actuator is number 0: joint and actuator indices differ.
+  @dataclass
+  class PoleActions:
+    pole: mdp.JointPositionActionCfg = term(mdp.JointPositionActionCfg, entity="cartpole", joint_names=("hinge",))
+
+  cfg = cartpole_cfg(actions=PoleActions())
+  cfg.scene.entities["cartpole"].actuators = (ActuatorCfg(joint_names=("hinge",), stiffness=2.0, damping=0.2),)
+  env = ManagerBasedRlEnv(cfg)
+  assert env.sim.ctrl.shape == (NUM_ENVS, 1)
+  env.scene["cartpole"].default_joint_pos[:, 1] = 0.25
+  env.step(torch.full((NUM_ENVS, 1), 0.5))
+  torch.testing.assert_close(env.sim.ctrl[:, 0], torch.full((NUM_ENVS,), 0.75))
+
+  @dataclass
+  class CartActions:
+    cart: mdp.JointPositionActionCfg = term(mdp.JointPositionActionCfg, entity="cartpole", joint_names=("slider",))
+
+  cfg = cartpole_cfg(actions=CartActions())
+  cfg.scene.entities["cartpole"].actuators = (ActuatorCfg(joint_names=("hinge",), stiffness=2.0, damping=0.2),)
+  with pytest.raises(ValueError, match=r"\['slider'\].*no actuator"):
+    ManagerBasedRlEnv(cfg)
 
 
 def test_joint_position_action_without_default_offset():
@@ -511,6 +537,26 @@ def test_event_modes_called_with_the_right_envs_and_period():
   assert len(calls["startup"]) == 1
 
 
+def test_interval_events_keep_a_timer_per_env():
+  calls: list = []
+  cfg = cartpole_cfg(num_envs=8)
+  dt = cfg.sim.timestep * cfg.decimation
+  # Each env draws its own 2.5..6.5-step period, so envs fall due at different steps.
+  cfg.events = RecordedEvents(
+    every_few_steps=EventTermCfg(
+      func=record_call, mode="interval", interval_range_s=(2.5 * dt, 6.5 * dt), params={"calls": calls}
+    ),
+  )
+  env = ManagerBasedRlEnv(cfg)
+  run(env, 40)
+  assert any(len(ids) < 8 for _, ids in calls), "per-env timers should not all run out together"
+  for i in range(8):
+    fired = [0] + [step for step, ids in calls if i in ids]
+    gaps = [b - a for a, b in zip(fired, fired[1:])]
+    assert len(gaps) >= 40 // 7
+    assert all(3 <= g <= 7 for g in gaps), f"env {i} fired after gaps {gaps}"
+
+
 def test_event_mode_is_validated():
   with pytest.raises(ValueError, match="sometimes"):
     EventTermCfg(func=record_call, mode="sometimes")
@@ -643,7 +689,9 @@ def test_curriculum_and_metrics_logged_at_reset():
 def scripted_end(env_ids: tuple[int, ...], at_step: int):
   @dataclass
   class Terminations:
-    end: TerminationTermCfg = term(TerminationTermCfg, func=envs_at_step, params={"env_ids": env_ids, "at_step": at_step})
+    end: TerminationTermCfg = term(
+      TerminationTermCfg, func=envs_at_step, params={"env_ids": env_ids, "at_step": at_step}
+    )
 
   return Terminations()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 
 import pytest
 
@@ -151,7 +152,8 @@ def test_descending_into_disabled_group(cfg):
 
 
 @pytest.mark.parametrize(
-  "text, match", [("sim.timestep.value=1", "its parent is a float, not a config"), ("sim.timestep.a.b=1", "cannot be descended")]
+  "text, match",
+  [("sim.timestep.value=1", "its parent is a float, not a config"), ("sim.timestep.a.b=1", "cannot be descended")],
 )
 def test_descending_into_a_plain_value(cfg, text, match):
   with pytest.raises(OverrideError, match=match):
@@ -196,12 +198,39 @@ def test_successful_override_returns_a_copy(cfg):
   assert out.events.reset_joints.params["position_range"] == (0, 1)
 
 
-# A term's code (func, cls) cannot be named from the command line: the override layer does not check
-# `Callable` or `type[...]` annotations and stores the bare word, so the mistake only surfaces as a
-# TypeError deep inside env construction. The module promises "a value of the wrong type is an error
-# naming what is valid". FRAMEWORK BUG: remove the xfail once _coerce rejects these.
-@pytest.mark.xfail(strict=True, reason="framework bug: _coerce accepts any value for Callable / type[...] fields")
-@pytest.mark.parametrize("text", ["rewards.alive.func=foo", "actions.cart.cls=foo"])
+def test_code_fields_take_an_importable_name(cfg):
+  from coordex.mdp.rewards import is_terminated
+
+  out = apply_overrides(cfg, ["rewards.alive.func=coordex.mdp.rewards:is_terminated"])
+  assert out.rewards.alive.func is is_terminated
+
+
+# A bare word given for a term's code (func, cls) used to be stored as a string and only failed as a
+# TypeError deep inside env construction.
+@pytest.mark.parametrize(
+  "text", ["rewards.alive.func=foo", "actions.cart.cls=foo", "actions.cart.cls=coordex.mdp.rewards:is_alive"]
+)
 def test_code_fields_reject_plain_values(cfg, text):
+  with pytest.raises(OverrideError, match=re.escape(text.split("=")[0])):
+    apply_overrides(cfg, [text])
+
+
+# Term collections a task does not redeclare (commands, curriculum on Cartpole) keep the base
+# annotation `object`; a plain value there must be refused, not fail later inside a manager.
+@pytest.mark.parametrize("text", ["commands=5", "curriculum=[1]"])
+def test_term_collection_rejects_plain_values(cfg, text):
   with pytest.raises(OverrideError, match=text.split("=")[0]):
     apply_overrides(cfg, [text])
+
+
+def test_none_disables_a_term(cfg):
+  out = apply_overrides(cfg, ["events.reset_joints=None", "rewards.cart_vel=None"])
+  assert out.events.reset_joints is None and out.rewards.cart_vel is None
+  assert out.rewards.alive is not None
+
+
+# A dict param is checked against the type of its current value; tuple params take the list syntax
+# every other tuple field accepts.
+def test_dict_param_accepts_list_for_tuple(cfg):
+  out = apply_overrides(cfg, ["events.reset_joints.params.position_range=[-0.1,0.1]"])
+  assert out.events.reset_joints.params["position_range"] == (-0.1, 0.1)

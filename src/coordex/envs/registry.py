@@ -29,11 +29,16 @@ class TaskCfg(ManagerBasedRlEnvCfg):
     super().__init_subclass__(**kwargs)
     if task is None:
       return
-    if task in _TASKS and _TASKS[task].__qualname__ != cls.__qualname__:
-      raise ValueError(f"task {task!r} is already registered by {_TASKS[task].__module__}.{_TASKS[task].__qualname__}")
+    # Re-executing the same module (a reload) may re-register its own class; anything else is a clash.
+    if task in _TASKS and _qualified(_TASKS[task]) != _qualified(cls):
+      raise ValueError(f"task {task!r} is already registered by {_qualified(_TASKS[task])}")
     cls.task_name = task
     _TASKS[task] = cls
     _register_gymnasium(task)
+
+
+def _qualified(cls: type) -> str:
+  return f"{cls.__module__}.{cls.__qualname__}"
 
 
 def _load_builtin_tasks() -> None:

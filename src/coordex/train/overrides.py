@@ -10,7 +10,9 @@ strings. A key that does not exist, or a value of the wrong type, is an error na
 from __future__ import annotations
 
 import ast
+import collections.abc
 import copy
+import importlib
 import dataclasses
 import types
 import typing
@@ -102,10 +104,16 @@ def _where(parts: list[str]) -> str:
 
 def _coerce(value: Any, annotation: Any, key: str) -> Any:
   """Check value against the field's type, converting only where nothing is lost (int -> float, list -> tuple)."""
-  if annotation is Any or annotation is object:
+  if annotation is Any:
     return value
+  if annotation is object:  # a term collection the task did not redeclare with its own type
+    if value is None:
+      return None
+    raise OverrideError(f"{key} is a term collection; set its terms, e.g. {key}.<term>.<field>=..., or {key}=None")
   origin = typing.get_origin(annotation)
   args = typing.get_args(annotation)
+  if origin is type or origin is collections.abc.Callable or annotation is collections.abc.Callable:
+    return _resolve_code(value, key, want_class=origin is type)
   if origin in (Union, types.UnionType):
     if value is None and type(None) in args:
       return None
@@ -153,10 +161,28 @@ def _coerce(value: Any, annotation: Any, key: str) -> Any:
   if isinstance(annotation, type) and dataclasses.is_dataclass(annotation):
     if value is None and _is_term_cfg(annotation):
       return None  # key=None disables a term
-    raise OverrideError(f"{key} is a config group ({annotation.__name__}); set its fields, e.g. {key}.<field>=..., or {key}=None to disable a term")
+    hint = f", or {key}=None to disable the term" if _is_term_cfg(annotation) else ""
+    raise OverrideError(f"{key} is a config group ({annotation.__name__}); set its fields, e.g. {key}.<field>=...{hint}")
+  if annotation in (tuple, list) and isinstance(value, (list, tuple)):
+    return annotation(value)  # dict params hold bare tuples: accept [a, b] as for typed fields
   if isinstance(annotation, type) and not isinstance(value, annotation):
     raise OverrideError(f"{key}={value!r}: expected {annotation.__name__}")
   return value
+
+
+def _resolve_code(value: Any, key: str, want_class: bool) -> Any:
+  """A function or class field takes 'package.module:name' (e.g. rewards.alive.func=coordex.mdp:is_alive)."""
+  kind = "class" if want_class else "function"
+  if not isinstance(value, str) or ":" not in value:
+    raise OverrideError(f"{key}={value!r}: expected a {kind} as 'package.module:name'")
+  module_name, _, attr = value.partition(":")
+  try:
+    obj = getattr(importlib.import_module(module_name), attr)
+  except (ImportError, AttributeError) as err:
+    raise OverrideError(f"{key}={value!r}: cannot import it ({err})") from None
+  if want_class and not isinstance(obj, type) or not callable(obj):
+    raise OverrideError(f"{key}={value!r}: {value} is not a {kind}")
+  return obj
 
 
 def _is_term_cfg(cls: type) -> bool:
