@@ -6,6 +6,7 @@ import sys
 
 from coordex.envs.registry import TaskCfg, list_tasks, make_task_cfg
 from coordex.sim.devices import default_device
+from coordex.train.distributed import rank_device, rank_info, rank_seed
 from coordex.train.overrides import OverrideError, apply_overrides
 
 CPU_NUM_ENVS = 16
@@ -39,7 +40,14 @@ def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
   except (KeyError, OverrideError, ValueError) as err:
     raise SystemExit(f"error: {err.args[0] if err.args else err}") from None
   keys = {o.split("=", 1)[0] for o in overrides}
-  if "device" not in keys:
+  ranks = rank_info()
+  if ranks.distributed:
+    try:
+      cfg.device = rank_device(ranks, cfg.device if "device" in keys else None)
+    except ValueError as err:
+      raise SystemExit(f"error: {err}") from None
+    cfg.seed = rank_seed(cfg.seed, ranks)
+  elif "device" not in keys:
     cfg.device = default_device()
     if cfg.device == "cpu":
       message = "no CUDA GPU found: running on the cpu"

@@ -17,6 +17,7 @@ from coordex.envs.registry import TaskCfg
 from coordex.envs.rl_env import ManagerBasedRlEnv
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
 from coordex.train.checkpoint import check_compatible, latest_checkpoint, read_run_info, write_run_files
+from coordex.train.distributed import rank_info
 
 
 def seed_everything(seed: int) -> None:
@@ -45,7 +46,7 @@ class CoordexRunner(OnPolicyRunner):
   def _print_progress(self, it: int, start_it: int, total_it: int) -> None:
     lg = self.logger
     done = it + 1 - start_it
-    steps = self.cfg["num_steps_per_env"] * self.env.num_envs * done
+    steps = self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size * done
     rate = steps / max(lg.tot_time, 1e-9)
     eta = lg.tot_time / done * (total_it - it - 1)
     reward = f"{statistics.mean(lg.rewbuffer):9.2f}" if lg.rewbuffer else "      n/a"
@@ -84,8 +85,11 @@ def train(
     run_dir = checkpoint.parent
   else:
     run_dir = make_run_dir(cfg, log_root)
-  write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions)
-  runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=str(run_dir), device=str(env.device))
+  ranks = rank_info()
+  if ranks.is_main:  # under torchrun only rank 0 writes; the others train silently
+    write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions)
+  log_dir = str(run_dir) if ranks.is_main else None
+  runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device))
   if checkpoint is not None:
     runner.load(str(checkpoint), map_location=str(env.device))
     print(f"resumed from {checkpoint} at iteration {runner.current_learning_iteration}", flush=True)
@@ -97,11 +101,12 @@ def train(
     else:
       print(f"nothing to do: already at iteration {runner.current_learning_iteration} of {cfg.agent.max_iterations}")
   except KeyboardInterrupt:
-    path = run_dir / f"model_{runner.current_learning_iteration}.pt"
-    runner.save(str(path))
-    print(f"\ninterrupted: saved {path}; continue with resume={run_dir}", flush=True)
+    if ranks.is_main:
+      path = run_dir / f"model_{runner.current_learning_iteration}.pt"
+      runner.save(str(path))
+      print(f"\ninterrupted: saved {path}; continue with resume={run_dir}", flush=True)
     raise
   print(f"trained {remaining} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
-  if export_onnx:
+  if export_onnx and ranks.is_main:
     runner.export_policy_to_onnx(str(run_dir / "exported"), filename="policy.onnx")
   return run_dir
