@@ -6,9 +6,11 @@ batches so it stays fast in numpy: each round scores every edge by the summed sq
 best merge point to the planes of the faces around it, then collapses a set of cheap edges whose
 neighbourhoods do not overlap, skipping collapses that would flip a face or break the surface
 topology. Open borders carry extra quadrics, so holes do not grow. Each mesh keeps about `--ratio`
-of its faces (never fewer than `--min-faces`). No randomness: a rerun reproduces the files.
+of its faces (never fewer than `--min-faces`). There is no randomness: a rerun reproduces the files.
 
-    python tools/decimate_meshes.py /work/shared/assets-src/unitree_g1/assets assets/unitree_g1/assets
+    python tools/decimate_meshes.py <upstream>/unitree_g1/assets assets/unitree_g1/assets
+
+takes about a minute for the G1 (19.7 MB of STL -> 2.6 MB).
 
 Only use it for visual meshes: the result does not preserve volume or watertightness exactly.
 """
@@ -25,8 +27,9 @@ import trimesh
 _SINGULAR_CUTOFF = 1e-6  # relative: weaker quadric directions fall back to the edge midpoint
 _BORDER_WEIGHT = 100.0  # border planes weigh more than surface planes, so open edges stay put
 _MIN_NORMAL_COS = 0.2  # a face whose normal turns by more than ~78 degrees counts as flipped
-_CANDIDATE_FRACTION = 0.25  # per round, only the cheapest quarter of the edges may collapse
+_CANDIDATE_FRACTION = 0.25  # per round, only the cheapest quarter of the valid edges may collapse
 _NO_RANK = np.iinfo(np.int64).max
+_KEY_BASE = 1 << 21  # vertex indices below this pack three to an int64 key
 
 
 def plane_quadrics(normal: np.ndarray, point: np.ndarray, weight: np.ndarray) -> np.ndarray:
@@ -46,8 +49,21 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
 def unique_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
   """Sorted edges, how many faces share each, and per half-edge (3 per face) its edge index."""
   half = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1).reshape(-1, 2)
-  edges, edge_of_half, counts = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True, return_counts=True)
+  half = np.sort(half, axis=1)
+  # One int64 key per edge: 1-D unique is far faster than unique over rows.
+  keys, edge_of_half, counts = np.unique(
+    half[:, 0] * _KEY_BASE + half[:, 1], return_inverse=True, return_counts=True
+  )
+  edges = np.stack([keys // _KEY_BASE, keys % _KEY_BASE], axis=1)
   return edges, counts, edge_of_half.reshape(-1)
+
+
+def drop_degenerate(faces: np.ndarray) -> np.ndarray:
+  """Faces with three distinct corners, each vertex triple once, in their original order."""
+  faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+  s = np.sort(faces, axis=1)
+  _, first = np.unique((s[:, 0] * _KEY_BASE + s[:, 1]) * _KEY_BASE + s[:, 2], return_index=True)
+  return faces[np.sort(first)]
 
 
 def vertex_quadrics(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -98,8 +114,8 @@ def merge_points(q: np.ndarray, pa: np.ndarray, pb: np.ndarray) -> tuple[np.ndar
   return point, np.maximum(error(point), 0.0)
 
 
-def flips_face(vertices: np.ndarray, faces: np.ndarray, a: np.ndarray, b: np.ndarray, point: np.ndarray) -> np.ndarray:
-  """Per edge: would moving both endpoints to `point` turn (or squash) any face that survives the collapse?"""
+def flips_face(vertices: np.ndarray, faces: np.ndarray, a: np.ndarray, b: np.ndarray, point: np.ndarray):
+  """Per edge (a, b): would moving both ends to `point` turn or squash a face that survives the collapse?"""
   n = len(vertices)
   degree = np.bincount(faces.reshape(-1), minlength=n)
   first = np.r_[0, np.cumsum(degree)[:-1]]
@@ -142,14 +158,15 @@ def collapse_round(vertices: np.ndarray, faces: np.ndarray, q: np.ndarray, wante
   adjacency = scipy.sparse.csr_matrix((np.ones(2 * len(edges)), (np.r_[a, b], np.r_[b, a])), shape=(n, n))
   common = np.asarray(adjacency[a].multiply(adjacency[b]).sum(axis=1)).reshape(-1)
   valid &= common == counts
-  valid &= ~flips_face(vertices, faces, a, b, point)
-  if not valid.any():
+  # Flip tests are the costly part, so only the cheapest valid edges are tested (and may collapse).
+  by_cost = np.flatnonzero(valid)[np.lexsort((np.flatnonzero(valid), cost[valid]))]
+  tested = by_cost[: max(int(_CANDIDATE_FRACTION * by_cost.size), 1)]
+  tested = tested[~flips_face(vertices, faces, a[tested], b[tested], point[tested])]
+  if tested.size == 0:
     return faces, 0
-
   rank = np.full(len(edges), _NO_RANK)
-  order = np.flatnonzero(valid)[np.lexsort((np.flatnonzero(valid), cost[valid]))]
-  rank[order] = np.arange(order.size)
-  candidate = rank < max(int(_CANDIDATE_FRACTION * order.size), 1)
+  rank[tested] = np.arange(tested.size)  # still in cost order
+  candidate = rank < _NO_RANK
 
   # Independent set: an edge is taken if it is the cheapest candidate touching any face around it, so
   # no face is moved by two collapses and each edge's checks above still hold.
@@ -168,20 +185,18 @@ def collapse_round(vertices: np.ndarray, faces: np.ndarray, q: np.ndarray, wante
   q[ka] += q[kb]
   remap = np.arange(n)
   remap[kb] = ka
-  faces = remap[faces]
-  kept = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-  faces = faces[kept]
-  _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
-  return faces[np.sort(first)], chosen.size
+  return drop_degenerate(remap[faces]), chosen.size
 
 
 def decimate(mesh: trimesh.Trimesh, target_faces: int) -> trimesh.Trimesh:
   """Collapse edges until at most `target_faces` remain (or nothing more can collapse)."""
   vertices = np.array(mesh.vertices, dtype=np.float64)
   faces = np.array(mesh.faces, dtype=np.int64)
+  if len(vertices) >= _KEY_BASE:
+    raise ValueError(f"mesh has {len(vertices)} vertices; this script packs indices below {_KEY_BASE}")
   q = vertex_quadrics(vertices, faces)
   while len(faces) > target_faces:
-    # An interior collapse removes two faces; ask for a little less so the target is not overshot.
+    # An interior collapse removes two faces, a border one a single face: half the excess never overshoots.
     wanted = max((len(faces) - target_faces) // 2, 1)
     faces, collapsed = collapse_round(vertices, faces, q, wanted)
     if collapsed == 0:

@@ -1,3 +1,4 @@
 """Bundled tasks; importing this package registers them."""
 
 from coordex_tasks import cartpole  # noqa: F401
+from coordex_tasks import velocity  # noqa: F401

@@ -24,8 +24,8 @@ from coordex.sim import Simulation, resolve_device
 
 
 class ManagerBasedRlEnv(gym.Env):
-  """One step: action -> physics substeps (one graph launch) -> commands -> health check ->
-  terminations -> rewards -> reset of finished worlds -> interval events -> observations.
+  """One step: action -> physics substeps (one graph launch) -> health check -> terminations ->
+  rewards -> reset of finished worlds -> commands -> interval events -> observations.
 
   Worlds whose state went non-finite or whose contact/constraint buffers overflowed are ended
   (counted under Sim/ in the logs, reward zeroed) and reset, so they never reach the learner.
@@ -88,7 +88,6 @@ class ManagerBasedRlEnv(gym.Env):
     self.sim.step()
     self.episode_length_buf += 1
     self.common_step_counter += 1
-    self.command_manager.step(self.step_dt)
 
     nonfinite, overflow = self.sim.faulty_worlds()
     faulty = nonfinite | overflow
@@ -103,6 +102,8 @@ class ManagerBasedRlEnv(gym.Env):
     if reset_ids.numel():
       self._count_faults(nonfinite, overflow)
       self._reset_idx(reset_ids)
+    # Commands move on only after rewards scored the step against the command the policy saw.
+    self.command_manager.step(self.step_dt)
     if self.event_manager.has("interval"):
       self.event_manager.apply("interval", dt=self.step_dt)
     self.obs = self.observation_manager.compute()

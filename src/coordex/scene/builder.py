@@ -124,7 +124,8 @@ def _add_contact_sensor(spec: mujoco.MjSpec, sensor: ContactSensorCfg, cfg: Scen
   )
   if sensor.other_body is not None:
     _require(spec.body(sensor.other_body), "body", sensor.other_body)
-    kwargs.update(reftype=mujoco.mjtObj.mjOBJ_XBODY, refname=sensor.other_body)
+    reftype = mujoco.mjtObj.mjOBJ_XBODY if sensor.other_subtree else mujoco.mjtObj.mjOBJ_BODY
+    kwargs.update(reftype=reftype, refname=sensor.other_body)
   spec.add_sensor(**kwargs)
 
 

@@ -50,7 +50,9 @@ class ContactSensorCfg:
   subtree: bool = False
   """Match the whole subtree of `body`, not only its own geoms."""
   other_body: str | None = None
-  """Full name of a body whose subtree is the only counterpart counted (None: anything)."""
+  """Full name of the only counterpart body counted (None: anything); 'world' is the ground and static geoms."""
+  other_subtree: bool = True
+  """Count other_body's whole subtree; False counts only its own geoms (other_body='world': the ground only)."""
   reduce: str = "netforce"
   """How several contacts are combined: netforce, maxforce or mindist."""
 
