@@ -97,8 +97,7 @@ class Simulation:
     self.num_worlds = num_worlds
     self.substeps = substeps
     self.device, self.wp_device = resolve_device(device)
-    # Warp kernels and torch ops must share one stream so their ordering is the program's order.
-    self._stream = wp.stream_from_torch(torch.cuda.current_stream(self.device)) if self.device.type == "cuda" else None
+    self._stream = self._share_stream_with_torch() if self.device.type == "cuda" else None
     apply_sim_options(mjm, cfg)
 
     self.per_world_fields = self._expand_per_world_fields(cfg.per_world_fields)
@@ -110,6 +109,14 @@ class Simulation:
     self._bind_views()
     self._step_graph = None
     self._forward_graph = None
+
+  def _share_stream_with_torch(self) -> wp.Stream:
+    # Warp kernels and torch ops must run on one stream so that their order is the program's order,
+    # and graph capture is refused on CUDA's legacy default stream (torch's default). So torch is
+    # switched to Warp's own stream of this device, for the rest of the process.
+    stream = wp.get_device(self.wp_device).stream
+    torch.cuda.set_stream(wp.stream_to_torch(stream))
+    return stream
 
   @contextlib.contextmanager
   def _on_device(self):
