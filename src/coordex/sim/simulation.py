@@ -83,7 +83,7 @@ class Simulation:
   """`num_worlds` copies of one MuJoCo model stepped together on a Warp device.
 
   State tensors (shape `(num_worlds, ...)`, float32, on `device`) alias the Warp arrays:
-  qpos, qvel, qacc, ctrl, act, qfrc_applied, xfrc_applied, xpos, xquat, xmat, cvel, subtree_com,
+  qpos, qvel, qacc, ctrl, act, qfrc_applied, xfrc_applied, xpos, xquat, xipos (body CoM), xmat, cvel, subtree_com,
   site_xpos, site_xmat, geom_xpos, sensordata, actuator_force, mocap_pos, mocap_quat, time.
   """
 
@@ -141,6 +141,7 @@ class Simulation:
     self.xfrc_applied = t(d.xfrc_applied)
     self.xpos = t(d.xpos)
     self.xquat = t(d.xquat)
+    self.xipos = t(d.xipos)
     self.xmat = t(d.xmat).view(self.num_worlds, -1, 3, 3)
     self.cvel = t(d.cvel)
     self.subtree_com = t(d.subtree_com)

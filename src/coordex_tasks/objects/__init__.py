@@ -1,0 +1,43 @@
+"""Objects the loco-manipulation tasks interact with, as scene entities."""
+
+from coordex_tasks.objects.entities import (
+  BOTTLE_HEIGHT,
+  BOTTLE_MASS,
+  BOTTLE_RADIUS,
+  CUBE_MASS,
+  CUBE_SIZE,
+  FRIDGE_DOOR_RANGE,
+  FRIDGE_HALF_EXTENTS,
+  FRIDGE_HANDLE_OFFSET,
+  PICK_TABLE_HALF_EXTENTS,
+  PICK_TABLE_HEIGHT,
+  SIDE_TABLE_HALF_EXTENTS,
+  SIDE_TABLE_HEIGHT,
+  bottle,
+  cube,
+  fridge,
+  objects_dir,
+  pick_table,
+  side_table,
+)
+
+__all__ = [
+  "BOTTLE_HEIGHT",
+  "BOTTLE_MASS",
+  "BOTTLE_RADIUS",
+  "CUBE_MASS",
+  "CUBE_SIZE",
+  "FRIDGE_DOOR_RANGE",
+  "FRIDGE_HALF_EXTENTS",
+  "FRIDGE_HANDLE_OFFSET",
+  "PICK_TABLE_HALF_EXTENTS",
+  "PICK_TABLE_HEIGHT",
+  "SIDE_TABLE_HALF_EXTENTS",
+  "SIDE_TABLE_HEIGHT",
+  "bottle",
+  "cube",
+  "fridge",
+  "objects_dir",
+  "pick_table",
+  "side_table",
+]
