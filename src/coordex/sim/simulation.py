@@ -109,6 +109,7 @@ class Simulation:
     self._bind_views()
     self._step_graph = None
     self._forward_graph = None
+    self._reset_graph = None
 
   def _share_stream_with_torch(self) -> wp.Stream:
     # Warp kernels and torch ops must run on one stream so that their order is the program's order,
@@ -224,11 +225,6 @@ class Simulation:
       fn()
     return capture.graph
 
-  def invalidate_graphs(self) -> None:
-    """Drop captured graphs (needed after a model array is reallocated, not after in-place edits)."""
-    self._step_graph = None
-    self._forward_graph = None
-
   def set_const(self) -> None:
     """Propagate edits of masses, inertias or armature to the quantities MuJoCo derives from them."""
     with self._on_device():
@@ -253,7 +249,14 @@ class Simulation:
     self._reset_mask_t.zero_()
     self._reset_mask_t[env_ids] = True
     with self._on_device():
-      mjw.reset_data(self.model, self.data, self._reset_mask)
+      # reset_data builds its kernels anew on every call (host-side codegen hashing, ~1 ms): the
+      # mask is a fixed array, so the call is captured once and replayed like the step.
+      if not self.cfg.use_graph:
+        mjw.reset_data(self.model, self.data, self._reset_mask)
+      elif self._reset_graph is None:
+        self._reset_graph = self._run_then_capture(lambda: mjw.reset_data(self.model, self.data, self._reset_mask))
+      else:
+        wp.capture_launch(self._reset_graph)
     self.qpos[env_ids] = qpos
     self.qvel[env_ids] = qvel
 
