@@ -13,6 +13,27 @@ from coordex_tasks.robots.g1 import (
   g1_action_scale,
   g1_entity,
 )
+from coordex_tasks.robots.dex3 import DEX3_FINGERTIP_SITES, DEX3_JOINT_NAMES, dex3_entity
+from coordex_tasks.robots.g1_with_hand import (
+  G1_DEX3_HOME_JOINT_POS,
+  G1_WUJI_HOME_JOINT_POS,
+  g1_dex3_entity,
+  g1_wuji_entity,
+  grasp_sim_cfg,
+)
+from coordex_tasks.robots.wuji_hand import (
+  WUJI_FINGER_NAMES,
+  WUJI_FINGERTIP_BODIES,
+  WUJI_FINGERTIP_SITES,
+  WUJI_JOINT_NAMES,
+  WUJI_OPEN_JOINT_POS,
+  WUJI_PALM_BODY,
+  WUJI_PALM_SITE,
+  fingertip_contact_sensors,
+  floating_wuji_hand_entity,
+  wuji_hand_entity,
+  write_wrist_state,
+)
 
 __all__ = [
   "G1_ACTION_SCALE",
@@ -26,4 +47,23 @@ __all__ = [
   "G1_WAIST_JOINTS",
   "g1_action_scale",
   "g1_entity",
+  "DEX3_FINGERTIP_SITES",
+  "DEX3_JOINT_NAMES",
+  "dex3_entity",
+  "G1_DEX3_HOME_JOINT_POS",
+  "G1_WUJI_HOME_JOINT_POS",
+  "g1_dex3_entity",
+  "g1_wuji_entity",
+  "grasp_sim_cfg",
+  "WUJI_FINGER_NAMES",
+  "WUJI_FINGERTIP_BODIES",
+  "WUJI_FINGERTIP_SITES",
+  "WUJI_JOINT_NAMES",
+  "WUJI_OPEN_JOINT_POS",
+  "WUJI_PALM_BODY",
+  "WUJI_PALM_SITE",
+  "fingertip_contact_sensors",
+  "floating_wuji_hand_entity",
+  "wuji_hand_entity",
+  "write_wrist_state",
 ]
