@@ -1,29 +1,26 @@
 """Render each task scene in its initial state to docs/images/<scene>.png (640x480, offscreen).
 
-Usage: MUJOCO_GL=egl python tools/render_scenes.py [scene ...]  (default: all scenes)
+Usage: python tools/render_scenes.py [scene ...]  (default: all scenes)
 
-The robot comes from ROBOT alone, so switching the pictures to another robot (e.g. the G1 with its
-dexterous hand) is a one-line change.
+The robot comes from ROBOT alone: the tasks' G1 with the WUJI right hand.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless machines have no display; must be set before importing mujoco
+import coordex  # noqa: F401  (chooses the headless GL backend before mujoco loads)
+import imageio.v3 as iio
+import mujoco
+import torch
 
-import imageio.v3 as iio  # noqa: E402
-import mujoco  # noqa: E402
-import torch  # noqa: E402
+from coordex.scene import Scene
+from coordex_tasks.robots import g1_wuji_entity
+from coordex_tasks.scenes import SCENES
 
-from coordex.scene import Scene  # noqa: E402
-from coordex_tasks.robots import g1_entity  # noqa: E402
-from coordex_tasks.scenes import SCENES  # noqa: E402
-
-ROBOT = g1_entity
+ROBOT = g1_wuji_entity
 """Factory of the robot placed in every scene."""
 WIDTH, HEIGHT = 640, 480
 OUT_DIR = Path(__file__).resolve().parents[1] / "docs" / "images"
