@@ -106,8 +106,8 @@ def grasp_sim_cfg(**overrides) -> SimCfg:
   G1 + WUJI standing on the ground, dt 5 ms: pyramidal/impratio 1 3.81 ms, elliptic/impratio 10 5.34 ms
   with 10 solver iterations (some steps hit the iteration limit), 5.41 ms with 20 (none did), so 20.
   """
-  settings = dict(
-    timestep=0.002, cone="elliptic", impratio=10.0, iterations=20, ls_iterations=20, nconmax=64, njmax=256,
+  settings = dict(  # 1/240 s is the paper's physics step (60 Hz control at decimation 4)
+    timestep=1 / 240, cone="elliptic", impratio=10.0, iterations=20, ls_iterations=20, nconmax=64, njmax=256,
   )
   settings.update(overrides)
   return SimCfg(**settings)
