@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from coordex.scene import EntityCfg, InitialStateCfg, Scene, SceneCfg
+from coordex.scene import EntityCfg, Scene, SceneCfg
 from coordex.scene.names import resolve_values
-from coordex.sim import SimCfg
 from coordex.sim.simulation import Simulation
+from coordex_tasks.objects import BOTTLE_HEIGHT, BOTTLE_RADIUS, SIDE_TABLE_HEIGHT, bottle, side_table
 from coordex_tasks.robots import G1_JOINT_NAMES
 from coordex_tasks.robots.dex3 import DEX3_JOINT_NAMES
 from coordex_tasks.robots.g1_with_hand import g1_dex3_entity, g1_wuji_entity, grasp_sim_cfg
@@ -28,10 +28,6 @@ from coordex_tasks.robots.wuji_hand import (
 
 CPU = torch.device("cpu")
 
-BOTTLE_RADIUS = 0.0325
-BOTTLE_HALF_HEIGHT = 0.06
-BOTTLE_MASS = 0.4
-PEDESTAL_TOP = 0.1
 # Palm normal (+x palm) toward the bottle, thumb up (+y palm = world +z), fingers along world -y.
 SIDE_GRASP_QUAT = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
 PALM_SURFACE = 0.0131  # palm-frame x of the palm box face (PALM_BOX centre + half size)
@@ -181,26 +177,9 @@ def test_floating_hand_follows_wrist_trajectory(floating_hand):
   assert worst_angle < 1e-4, worst_angle
 
 
-def _bottle_spec() -> mujoco.MjSpec:
-  spec = mujoco.MjSpec()
-  body = spec.worldbody.add_body(name="bottle")
-  body.add_freejoint(name="bottle_root")
-  body.add_geom(
-    name="bottle_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=(BOTTLE_RADIUS, BOTTLE_HALF_HEIGHT, 0),
-    mass=BOTTLE_MASS,
-  )
-  return spec
-
-
-def _pedestal_spec() -> mujoco.MjSpec:
-  spec = mujoco.MjSpec()
-  body = spec.worldbody.add_body(name="pedestal")
-  body.add_geom(name="pedestal_geom", type=mujoco.mjtGeom.mjGEOM_BOX, size=(0.05, 0.05, PEDESTAL_TOP / 2))
-  return spec
-
-
 def test_floating_hand_grasps_and_lifts_a_bottle():
-  bottle_z = PEDESTAL_TOP + BOTTLE_HALF_HEIGHT
+  """The task's bottle, standing on the task's side table, is gripped and lifted by the floating hand."""
+  bottle_z = SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT / 2
   gap = 0.003
   # Palm face 3 mm from the bottle, the bottle in front of the finger roots, the hand at mid height.
   palm_pos = (-(BOTTLE_RADIUS + PALM_SURFACE + gap), 0.075, bottle_z)
@@ -208,10 +187,12 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
     SceneCfg(
       entities={
         "robot": floating_wuji_hand_entity(pos=palm_pos, quat=SIDE_GRASP_QUAT),
-        "bottle": EntityCfg(spec_fn=_bottle_spec, init_state=InitialStateCfg(pos=(0.0, 0.0, bottle_z + 0.001))),
-        "pedestal": EntityCfg(spec_fn=_pedestal_spec, init_state=InitialStateCfg(pos=(0.0, 0.0, PEDESTAL_TOP / 2))),
+        # 1 mm above the table top, so the first step starts without penetration.
+        "bottle": bottle(pos=(0.0, 0.0, bottle_z + 0.001)),
+        "table": side_table(),
       },
-      contact_sensors=fingertip_contact_sensors("bottle/bottle"),
+      # The bottle's MJCF names its body 'body'; the scene prefixes the entity name.
+      contact_sensors=fingertip_contact_sensors("bottle/body"),
     ),
     CPU,
   )
@@ -220,7 +201,7 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   control_dt = cfg.timestep * substeps
   sim = Simulation(scene.mj_model, cfg, num_worlds=1, device="cpu", substeps=substeps)
   sim.reset(torch.arange(1), scene.default_qpos[None], torch.zeros(1, scene.mj_model.nv))
-  hand, bottle = scene["robot"], scene["bottle"]
+  hand, held_bottle = scene["robot"], scene["bottle"]
   open_pose = hand.nominal_joint_pos
   closed = open_pose.clone()
   for index, value in resolve_values(CLOSED_GRASP, hand.joint_names, "joint").items():
@@ -254,12 +235,12 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   assert held[0] > 1.0, held
   assert sum(f > 1.0 for f in held[1:]) >= 1, held
 
-  bottle_start = float(sim.qpos[0, bottle.root_qpos_adr + 2])
+  bottle_start = float(sim.qpos[0, held_bottle.root_qpos_adr + 2])
   palm_start = float(sim.xpos[0, hand.root_body_id, 2])
   advance(1.0, lift_speed=0.1)
   advance(0.2)
   palm_rise = float(sim.xpos[0, hand.root_body_id, 2]) - palm_start
-  bottle_rise = float(sim.qpos[0, bottle.root_qpos_adr + 2]) - bottle_start
+  bottle_rise = float(sim.qpos[0, held_bottle.root_qpos_adr + 2]) - bottle_start
   assert palm_rise == pytest.approx(0.1, abs=1e-3)
   assert bottle_rise > 0.08, (bottle_rise, tip_forces())
   assert tip_forces()[0] > 1.0

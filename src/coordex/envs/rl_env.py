@@ -48,7 +48,8 @@ class ManagerBasedRlEnv(gym.Env):
     self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
     self.common_step_counter = 0
     self.extras: dict = {}
-    self._sim_faults = {"nonfinite": 0, "overflow": 0}
+    # Running counts stay on the device: reading them every step would stall a GPU pipeline.
+    self._fault_counts = torch.zeros(2, dtype=torch.long, device=self.device)
 
     # Order matters: observation terms may read commands and the last action.
     self.event_manager = EventManager(cfg.events, self)
@@ -139,18 +140,18 @@ class ManagerBasedRlEnv(gym.Env):
     self.episode_length_buf[env_ids] = 0
 
   def _count_faults(self, nonfinite: torch.Tensor, overflow: torch.Tensor) -> None:
-    n_nan, n_over = int(nonfinite.sum()), int(overflow.sum())
-    self._sim_faults["nonfinite"] += n_nan
-    self._sim_faults["overflow"] += n_over
+    counts = torch.stack([nonfinite.sum(), overflow.sum()])
+    self._fault_counts += counts
     log = self.extras["log"]
-    log["Sim/nonfinite_worlds"] = float(n_nan)
-    log["Sim/overflow_worlds"] = float(n_over)
-    log["Sim/faults_total"] = float(self._sim_faults["nonfinite"] + self._sim_faults["overflow"])
+    log["Sim/nonfinite_worlds"] = counts[0].float()
+    log["Sim/overflow_worlds"] = counts[1].float()
+    log["Sim/faults_total"] = self._fault_counts.sum().float()
 
   @property
   def sim_faults(self) -> dict[str, int]:
     """Worlds reset so far because of non-finite state or buffer overflow."""
-    return dict(self._sim_faults)
+    nonfinite, overflow = self._fault_counts.tolist()
+    return {"nonfinite": nonfinite, "overflow": overflow}
 
   def describe(self) -> str:
     parts = [
