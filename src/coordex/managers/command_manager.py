@@ -21,7 +21,11 @@ class CommandTermCfg:
 
 
 class CommandTerm(abc.ABC):
-  """Holds `command` (num_envs, dim); resamples it on a per-env timer and at reset."""
+  """Holds `command` (num_envs, dim); resamples it on a per-env timer and at reset.
+
+  Resampling takes a per-env bool mask rather than indices: turning "whose timer ran out" into
+  indices would read the GPU every step, a mask keeps the step free of host syncs.
+  """
 
   def __init__(self, env: Any, cfg: CommandTermCfg):
     self.env = env
@@ -35,30 +39,32 @@ class CommandTerm(abc.ABC):
     """The current command, (num_envs, dim)."""
 
   @abc.abstractmethod
-  def resample(self, env_ids: torch.Tensor) -> None:
-    """Draw new commands for env_ids."""
+  def resample(self, env_mask: torch.Tensor) -> None:
+    """Draw new commands where env_mask (num_envs,) is True; keep the others."""
 
   def update(self, dt: float) -> None:
     """Per-step bookkeeping after physics (metrics, heading control)."""
 
   def step(self, dt: float) -> None:
     self.time_left -= dt
-    due = (self.time_left <= 0).nonzero(as_tuple=False).squeeze(-1)
-    if due.numel():
-      self._resample_timer(due)
-      self.resample(due)
+    due = self.time_left <= 0
+    self._resample_timer(due)
+    self.resample(due)
     self.update(dt)
 
-  def _resample_timer(self, env_ids: torch.Tensor) -> None:
+  def _resample_timer(self, env_mask: torch.Tensor) -> None:
     low, high = self.cfg.resampling_time_range
-    self.time_left[env_ids] = torch.rand(env_ids.numel(), device=self.env.device) * (high - low) + low
+    drawn = torch.rand_like(self.time_left) * (high - low) + low
+    self.time_left.copy_(torch.where(env_mask, drawn, self.time_left))
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     log = {name: value[env_ids].mean() for name, value in self.metrics.items()}
     for value in self.metrics.values():
       value[env_ids] = 0.0
-    self._resample_timer(env_ids)
-    self.resample(env_ids)
+    mask = torch.zeros_like(self.time_left, dtype=torch.bool)
+    mask[env_ids] = True
+    self._resample_timer(mask)
+    self.resample(mask)
     return log
 
 

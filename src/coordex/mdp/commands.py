@@ -32,11 +32,11 @@ class UniformVelocityCommand(CommandTerm):
   def command(self) -> torch.Tensor:
     return self._command
 
-  def resample(self, env_ids: torch.Tensor) -> None:
-    n = env_ids.numel()
-    cmd = self._low + torch.rand(n, 3, device=self.env.device) * (self._high - self._low)
-    standing = torch.rand(n, device=self.env.device) < self.cfg.rel_standing_envs
-    self._command[env_ids] = torch.where(standing[:, None], torch.zeros_like(cmd), cmd)
+  def resample(self, env_mask: torch.Tensor) -> None:
+    cmd = self._low + torch.rand_like(self._command) * (self._high - self._low)
+    standing = torch.rand_like(self._command[:, 0]) < self.cfg.rel_standing_envs
+    cmd = torch.where(standing[:, None], torch.zeros_like(cmd), cmd)
+    self._command.copy_(torch.where(env_mask[:, None], cmd, self._command))
 
   def update(self, dt: float) -> None:
     # Running mean over the episode of the tracking errors (reported at reset).
@@ -89,14 +89,14 @@ class JointTargetCommand(CommandTerm):
   def command(self) -> torch.Tensor:
     return self._command
 
-  def resample(self, env_ids: torch.Tensor) -> None:
+  def resample(self, env_mask: torch.Tensor) -> None:
     if self.cfg.external:
       return
     home = self._entity.nominal_joint_pos[self.joint_index]
-    n = env_ids.numel()
     span = (self._high - self._low) * self.cfg.range_fraction
-    goal = home + (torch.rand(n, len(self.joint_names), device=self.env.device) - 0.5) * span
-    self.goal[env_ids] = torch.maximum(torch.minimum(goal, self._high), self._low)
+    goal = home + (torch.rand_like(self.goal) - 0.5) * span
+    goal = torch.maximum(torch.minimum(goal, self._high), self._low)
+    self.goal.copy_(torch.where(env_mask[:, None], goal, self.goal))
 
   def update(self, dt: float) -> None:
     if self.cfg.external:
