@@ -181,8 +181,11 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   """The task's bottle, standing on the task's side table, is gripped and lifted by the floating hand."""
   bottle_z = SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT / 2
   gap = 0.003
-  # Palm face 3 mm from the bottle, the bottle in front of the finger roots, the hand at mid height.
-  palm_pos = (-(BOTTLE_RADIUS + PALM_SURFACE + gap), 0.075, bottle_z)
+  # The palm centre sits 6 cm below the bottle's top, where the curled thumb comes down on the top face
+  # (5-6.5 cm all grip); at mid height it strikes the side of the 22 cm bottle and knocks it over.
+  palm_below_top = 0.06
+  # Palm face 3 mm from the bottle, the bottle in front of the finger roots.
+  palm_pos = (-(BOTTLE_RADIUS + PALM_SURFACE + gap), 0.075, SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT - palm_below_top)
   scene = Scene(
     SceneCfg(
       entities={
@@ -201,7 +204,7 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   control_dt = cfg.timestep * substeps
   sim = Simulation(scene.mj_model, cfg, num_worlds=1, device="cpu", substeps=substeps)
   sim.reset(torch.arange(1), scene.default_qpos[None], torch.zeros(1, scene.mj_model.nv))
-  hand, held_bottle = scene["robot"], scene["bottle"]
+  hand, bottle_entity = scene["robot"], scene["bottle"]
   open_pose = hand.nominal_joint_pos
   closed = open_pose.clone()
   for index, value in resolve_values(CLOSED_GRASP, hand.joint_names, "joint").items():
@@ -235,12 +238,12 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   assert held[0] > 1.0, held
   assert sum(f > 1.0 for f in held[1:]) >= 1, held
 
-  bottle_start = float(sim.qpos[0, held_bottle.root_qpos_adr + 2])
+  bottle_start = float(sim.qpos[0, bottle_entity.root_qpos_adr + 2])
   palm_start = float(sim.xpos[0, hand.root_body_id, 2])
   advance(1.0, lift_speed=0.1)
   advance(0.2)
   palm_rise = float(sim.xpos[0, hand.root_body_id, 2]) - palm_start
-  bottle_rise = float(sim.qpos[0, held_bottle.root_qpos_adr + 2]) - bottle_start
+  bottle_rise = float(sim.qpos[0, bottle_entity.root_qpos_adr + 2]) - bottle_start
   assert palm_rise == pytest.approx(0.1, abs=1e-3)
   assert bottle_rise > 0.08, (bottle_rise, tip_forces())
   assert tip_forces()[0] > 1.0
