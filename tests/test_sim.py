@@ -51,7 +51,7 @@ def test_graph_replay_equals_eager_stepping():
   assert graph_sim._step_graph is not None, "the graph path must actually replay a captured graph"
   assert torch.equal(graph_sim.qpos, eager_sim.qpos)
   assert torch.equal(graph_sim.qvel, eager_sim.qvel)
-  assert graph_sim.time[0] == pytest.approx(25 * 4 * 0.005, rel=1e-5)
+  assert graph_sim.time[0].item() == pytest.approx(25 * 4 * 0.005, rel=1e-5)
 
 
 def test_reset_of_a_subset_leaves_other_worlds_bit_identical():

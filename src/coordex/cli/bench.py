@@ -75,9 +75,10 @@ def _cpu_name() -> str:
 
 def _commit() -> str:
   try:
-    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
   except OSError:
-    return "unknown"
+    out = ""
+  return out or "unknown (not a git checkout)"
 
 
 def main(argv: list[str] | None = None) -> None:
