@@ -151,3 +151,19 @@ def test_foot_friction_is_randomized_per_world(env):
   friction = env.sim.model_field("geom_friction")[:, feet, 0]
   assert ((friction >= 0.3) & (friction <= 1.2)).all()
   assert friction[:, 0].unique().numel() == NUM_ENVS
+
+
+def test_observations_see_the_velocity_a_push_just_set():
+  # Base-frame velocity is computed once per state and shared by terms; a push changes the state
+  # after rewards were computed, so the observation must be computed from the pushed velocity.
+  from coordex.utils.math import quat_apply_inverse
+
+  cfg = _small_cfg()
+  cfg.events.push_robot.interval_range_s = (0.0, 0.0)  # push every step
+  cfg.events.push_robot.params["velocity_range"] = {"x": (1.0, 1.0)}
+  env = ManagerBasedRlEnv(cfg)
+  obs, *_ = env.step(_zero_action(env))
+  ent = env.scene["robot"]
+  quat = env.sim.qpos[:, ent.root_qpos_adr + 3 : ent.root_qpos_adr + 7]
+  lin_b = quat_apply_inverse(quat, env.sim.qvel[:, ent.root_dof_adr : ent.root_dof_adr + 3])
+  assert torch.allclose(obs["critic"][:, :3], lin_b, atol=1e-6)

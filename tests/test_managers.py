@@ -568,6 +568,13 @@ def test_event_mode_is_validated():
 # commands (a stand-in env: the velocity command needs a floating base, which the cartpole lacks)
 
 
+class _NoCache(dict):
+  """The fake env has no step boundary to clear a cache at, so mdp.state computes afresh each time."""
+
+  def __setitem__(self, key, value) -> None:
+    pass
+
+
 def fake_floating_env(num_envs: int) -> SimpleNamespace:
   qpos = torch.zeros(num_envs, 7)
   qpos[:, 3] = 1.0  # identity base orientation (w, x, y, z): base frame == world frame
@@ -577,6 +584,7 @@ def fake_floating_env(num_envs: int) -> SimpleNamespace:
     episode_length_buf=torch.zeros(num_envs, dtype=torch.long),
     scene={"robot": SimpleNamespace(is_floating=True, root_qpos_adr=0, root_dof_adr=0)},
     sim=SimpleNamespace(qpos=qpos, qvel=torch.zeros(num_envs, 6)),
+    state_cache=_NoCache(),
   )
 
 

@@ -48,6 +48,7 @@ class ManagerBasedRlEnv(gym.Env):
     self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
     self.common_step_counter = 0
     self.extras: dict = {}
+    self.state_cache: dict = {}  # derived state shared by terms (mdp.state); cleared when the state changes
     # Running counts stay on the device: reading them every step would stall a GPU pipeline.
     self._fault_counts = torch.zeros(2, dtype=torch.long, device=self.device)
 
@@ -87,6 +88,7 @@ class ManagerBasedRlEnv(gym.Env):
     self.action_manager.process(action.to(self.device))
     self.action_manager.apply()
     self.sim.step()
+    self.state_cache.clear()
     self.episode_length_buf += 1
     self.common_step_counter += 1
 
@@ -107,6 +109,7 @@ class ManagerBasedRlEnv(gym.Env):
     self.command_manager.step(self.step_dt)
     if self.event_manager.has("interval"):
       self.event_manager.apply("interval", dt=self.step_dt)
+      self.state_cache.clear()
     self.obs = self.observation_manager.compute()
     self.extras["time_outs"] = self.time_outs
     return self.obs, self.reward, self.termination_manager.terminated | faulty, self.time_outs, self.extras
@@ -121,6 +124,7 @@ class ManagerBasedRlEnv(gym.Env):
     if self.event_manager.has("reset"):
       self.event_manager.apply("reset", env_ids)
     self.sim.forward()
+    self.state_cache.clear()
 
   def _reset_idx(self, env_ids: torch.Tensor) -> None:
     self.curriculum_manager.compute(env_ids)

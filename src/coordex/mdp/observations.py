@@ -23,12 +23,11 @@ def projected_gravity(env: Any, entity: str = "robot") -> torch.Tensor:
 
 def joint_pos_rel(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
   """Joint positions relative to the entity's default pose."""
-  ids = state.joint_ids(env, entity, joint_names)
-  return state.joint_pos(env, entity, ids) - env.scene[entity].default_joint_pos[:, ids]
+  return state.joint_pos(env, entity, joint_names) - state.default_joint_pos(env, entity, joint_names)
 
 
 def joint_vel(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
-  return state.joint_vel(env, entity, state.joint_ids(env, entity, joint_names))
+  return state.joint_vel(env, entity, joint_names)
 
 
 def last_action(env: Any, term: str | None = None) -> torch.Tensor:

@@ -48,7 +48,7 @@ def action_rate_l2(env: Any) -> torch.Tensor:
 
 
 def joint_vel_l2(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
-  return torch.sum(torch.square(state.joint_vel(env, entity, state.joint_ids(env, entity, joint_names))), dim=1)
+  return torch.sum(torch.square(state.joint_vel(env, entity, joint_names)), dim=1)
 
 
 def joint_acc_l2(env: Any, entity: str = "robot") -> torch.Tensor:
@@ -70,13 +70,12 @@ def joint_pos_limits(env: Any, entity: str = "robot", margin: float = 0.0) -> to
 
 
 def joint_deviation_l1(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
-  ids = state.joint_ids(env, entity, joint_names)
-  deviation = state.joint_pos(env, entity, ids) - env.scene[entity].default_joint_pos[:, ids]
+  deviation = state.joint_pos(env, entity, joint_names) - state.default_joint_pos(env, entity, joint_names)
   return torch.sum(torch.abs(deviation), dim=1)
 
 
 def joint_pos_target_l2(env: Any, target: float, entity: str, joint_names: tuple[str, ...]) -> torch.Tensor:
-  q = state.joint_pos(env, entity, state.joint_ids(env, entity, joint_names))
+  q = state.joint_pos(env, entity, joint_names)
   return torch.sum(torch.square(q - target), dim=1)
 
 

@@ -1,4 +1,8 @@
-"""Read an entity's state out of the simulation tensors (each function returns a new tensor)."""
+"""Read an entity's state out of the simulation tensors.
+
+Quantities that take a rotation (base-frame velocity, projected gravity) are computed once per
+state and shared by every term that asks (see `_cached`); treat returned tensors as read-only.
+"""
 
 from __future__ import annotations
 
@@ -30,9 +34,25 @@ def root_quat_w(env: Any, entity: str = "robot") -> torch.Tensor:
 
 def root_lin_vel_b(env: Any, entity: str = "robot") -> torch.Tensor:
   """Base linear velocity in the base frame (MuJoCo's free-joint qvel is world-frame linear)."""
+  return _cached(env, ("root_lin_vel_b", entity), lambda: _rotate_into_base(env, entity, _root_lin_vel_w(env, entity)))
+
+
+def _root_lin_vel_w(env: Any, entity: str) -> torch.Tensor:
   ent = _floating(env, entity)
-  lin_w = env.sim.qvel[:, ent.root_dof_adr : ent.root_dof_adr + 3]
-  return quat_apply_inverse(root_quat_w(env, entity), lin_w)
+  return env.sim.qvel[:, ent.root_dof_adr : ent.root_dof_adr + 3]
+
+
+def _rotate_into_base(env: Any, entity: str, v_w: torch.Tensor) -> torch.Tensor:
+  return quat_apply_inverse(root_quat_w(env, entity), v_w)
+
+
+def _cached(env: Any, key: tuple, compute):
+  """Derived state shared by the terms of one step; the env clears the cache whenever the state changes."""
+  value = env.state_cache.get(key)
+  if value is None:
+    value = compute()
+    env.state_cache[key] = value
+  return value
 
 
 def root_ang_vel_b(env: Any, entity: str = "robot") -> torch.Tensor:
@@ -42,23 +62,25 @@ def root_ang_vel_b(env: Any, entity: str = "robot") -> torch.Tensor:
 
 
 def projected_gravity_b(env: Any, entity: str = "robot") -> torch.Tensor:
-  quat = root_quat_w(env, entity)
-  gravity = torch.tensor(GRAVITY_DIR, device=quat.device).expand(quat.shape[0], 3)
-  return quat_apply_inverse(quat, gravity)
+  """Unit gravity direction in the base frame ((0, 0, -1) when upright)."""
+
+  def compute() -> torch.Tensor:
+    gravity = torch.tensor(GRAVITY_DIR, device=env.device).expand(env.num_envs, 3)
+    return _rotate_into_base(env, entity, gravity)
+
+  return _cached(env, ("projected_gravity_b", entity), compute)
 
 
-def joint_pos(env: Any, entity: str, joint_ids: list[int] | slice = slice(None)) -> torch.Tensor:
+def joint_pos(env: Any, entity: str, joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
+  """Positions of the selected joints (None: all), in the entity's joint order."""
+  return env.sim.qpos[:, env.scene[entity].joint_columns(joint_names).qpos]
+
+
+def joint_vel(env: Any, entity: str, joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
+  return env.sim.qvel[:, env.scene[entity].joint_columns(joint_names).dof]
+
+
+def default_joint_pos(env: Any, entity: str, joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
+  """The per-world default pose of the selected joints (what actions and observations are relative to)."""
   ent = env.scene[entity]
-  return env.sim.qpos[:, ent.joint_qpos_adr[joint_ids]]
-
-
-def joint_vel(env: Any, entity: str, joint_ids: list[int] | slice = slice(None)) -> torch.Tensor:
-  ent = env.scene[entity]
-  return env.sim.qvel[:, ent.joint_dof_adr[joint_ids]]
-
-
-def joint_ids(env: Any, entity: str, joint_names: tuple[str, ...] | None) -> list[int] | slice:
-  """Positions among the entity's joints for a name selection (None: all joints)."""
-  if joint_names is None:
-    return slice(None)
-  return env.scene[entity].find_joints(joint_names)[0]
+  return ent.default_joint_pos[:, ent.joint_columns(joint_names).index]

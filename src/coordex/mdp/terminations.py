@@ -24,7 +24,7 @@ def root_height_below(env: Any, minimum_height: float, entity: str = "robot") ->
 
 
 def joint_pos_out_of_bounds(env: Any, bounds: tuple[float, float], entity: str, joint_names: tuple[str, ...]) -> torch.Tensor:
-  q = state.joint_pos(env, entity, state.joint_ids(env, entity, joint_names))
+  q = state.joint_pos(env, entity, joint_names)
   return ((q < bounds[0]) | (q > bounds[1])).any(dim=1)
 
 

@@ -23,6 +23,18 @@ class SensorSlice:
   dim: int
 
 
+@dataclass(frozen=True)
+class JointColumns:
+  """A joint selection as device index tensors."""
+
+  index: torch.Tensor
+  """Positions among the entity's joints (columns of default_joint_pos, joint_limits)."""
+  qpos: torch.Tensor
+  """Columns of sim.qpos."""
+  dof: torch.Tensor
+  """Columns of sim.qvel / sim.qacc."""
+
+
 class Entity:
   """Index tables of one entity in the compiled model (global ids; local names without prefix).
 
@@ -35,7 +47,7 @@ class Entity:
   def __init__(self, name: str, cfg: EntityCfg, mjm: mujoco.MjModel, device: torch.device, num_envs: int):
     self.name = name
     self.cfg = cfg
-    self._lookups: dict[tuple[str, tuple[str, ...] | str], tuple[list[int], list[str]]] = {}
+    self._lookups: dict[tuple, object] = {}
     prefix = f"{name}/"
 
     def owned(obj: mujoco.mjtObj, count: int) -> tuple[list[int], list[str]]:
@@ -107,6 +119,17 @@ class Entity:
 
   def find_actuators(self, patterns: str | tuple[str, ...]) -> tuple[list[int], list[str]]:
     return self._find("actuator", patterns, self.actuator_names)
+
+  def joint_columns(self, patterns: str | tuple[str, ...] | None) -> JointColumns:
+    """Device index tensors of a joint selection (None: all joints), cached: terms call this every step."""
+    key = ("columns", patterns if patterns is None or isinstance(patterns, str) else tuple(patterns))
+    if key not in self._lookups:
+      if patterns is None:
+        index = torch.arange(len(self.joint_names), device=self.joint_qpos_adr.device)
+      else:
+        index = torch.tensor(self.find_joints(patterns)[0], dtype=torch.long, device=self.joint_qpos_adr.device)
+      self._lookups[key] = JointColumns(index, self.joint_qpos_adr[index], self.joint_dof_adr[index])
+    return self._lookups[key]
 
   def _find(self, kind: str, patterns: str | tuple[str, ...], names: list[str]) -> tuple[list[int], list[str]]:
     key = (kind, patterns if isinstance(patterns, str) else tuple(patterns))
