@@ -6,6 +6,8 @@ import statistics
 from pathlib import Path
 
 from coordex.envs import make_task_cfg
+from coordex.train.checkpoint import latest_checkpoint, read_run_info
+from coordex.train.evaluate import evaluate
 from coordex.train.overrides import apply_overrides
 from coordex.train.runner import CoordexRunner, train
 
@@ -31,3 +33,9 @@ def test_cartpole_return_rises_past_threshold(tmp_path: Path, monkeypatch):
   assert first < 2.5, f"untrained return {first:.2f} is already high: the test would not show learning"
   assert last > 4.0, f"return after training {last:.2f} did not pass 4.0 (started at {first:.2f})"
   assert (run_dir / "task.json").is_file() and list(run_dir.glob("model_*.pt"))
+
+  # The trained policy, run deterministically over 2 s episodes, keeps the pole up.
+  checkpoint = latest_checkpoint(run_dir)
+  eval_cfg = apply_overrides(make_task_cfg("Cartpole"), [*overrides, "episode_length_s=2.0"])
+  result = evaluate(eval_cfg, checkpoint, read_run_info(checkpoint), episodes=64)
+  assert result.episodes >= 64 and result.failure_rate < 0.1, result

@@ -54,3 +54,19 @@ def test_train_reports_bad_input_clearly(tmp_path: Path):
     train_cli.main(["task=Cartpole", "agent.max_iteration=3"])
   with pytest.raises(SystemExit, match="does not exist"):
     train_cli.main([f"resume={tmp_path / 'missing'}"])
+
+
+def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):
+  from coordex.cli import eval as eval_cli
+
+  train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=1", "onnx=false", *FAST])
+  run = _run_dir(tmp_path)
+  out_json = tmp_path / "eval.json"
+  # 2 s episodes, a nearly untrained policy: episodes end, most by the pole falling.
+  eval_cli.main([f"checkpoint={run}", "episodes=20", f"json={out_json}", "episode_length_s=2.0"])
+  result = json.loads(out_json.read_text())
+  assert result["episodes"] >= 20
+  # One iteration of training cannot balance the pole yet: most episodes end with it fallen.
+  assert result["failure_rate"] > 0.5 and result["mean_length_s"] <= 2.0 + 1e-6
+  assert "pole_angle" in result["metrics"]
+  assert "failure rate" in capsys.readouterr().out

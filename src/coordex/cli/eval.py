@@ -1,0 +1,43 @@
+"""coordex-eval checkpoint=PATH [episodes=1000] [json=out.json] [key=value ...]
+
+Runs the policy (mean action) until that many episodes have ended and prints the failure rate,
+mean return and every per-episode metric the task logs (e.g. base_velocity/error_vel_xy).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from coordex.cli.args import build_task_cfg, split_args
+from coordex.train.checkpoint import latest_checkpoint, read_run_info
+
+USAGE = __doc__
+
+
+def main(argv: list[str] | None = None) -> None:
+  argv = sys.argv[1:] if argv is None else argv
+  if not argv or argv[0] in ("-h", "--help"):
+    print(USAGE)
+    return
+  opts, overrides = split_args(argv, {"checkpoint": None, "episodes": "1000", "json": None})
+  if not opts["checkpoint"] or not Path(opts["checkpoint"]).exists():
+    raise SystemExit(f"error: checkpoint={opts['checkpoint']} does not exist (a model_<it>.pt or its run folder)")
+  checkpoint = latest_checkpoint(Path(opts["checkpoint"]))
+  info = read_run_info(checkpoint)
+  cfg = build_task_cfg(info["task"], info["overrides"] + overrides)
+
+  from coordex.train.evaluate import evaluate
+
+  result = evaluate(cfg, checkpoint, info, episodes=int(opts["episodes"]))
+  print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  mean return {result.mean_return:.3f}  "
+        f"mean length {result.mean_length_s:.2f} s")
+  for key, value in result.metrics.items():
+    print(f"  {key:<40} {value:.4f}")
+  if opts["json"]:
+    Path(opts["json"]).write_text(json.dumps({"checkpoint": str(checkpoint), **result.to_dict()}, indent=2))
+
+
+if __name__ == "__main__":
+  main()

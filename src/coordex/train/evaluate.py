@@ -1,0 +1,69 @@
+"""Evaluate a trained policy over many episodes: returns, failure rate and every logged metric.
+
+Metrics come from what the env logs as episodes end (`Metrics/...`, e.g. the velocity command's
+tracking error): each is the mean over the episodes that ended in a step, so it is weighted by
+their count here to give a per-episode mean.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+
+from coordex.envs.registry import TaskCfg
+from coordex.envs.rl_env import ManagerBasedRlEnv
+from coordex.train.play import load_policy
+
+
+@dataclass
+class EvalResult:
+  episodes: int
+  """Episodes that ended (failure or time-out)."""
+  failure_rate: float
+  """Fraction of episodes ended by a failure termination (falls), not by the time limit."""
+  mean_return: float
+  mean_length_s: float
+  metrics: dict[str, float] = field(default_factory=dict)
+  """Per-episode means of the env's Metrics/ logs."""
+
+  def to_dict(self) -> dict:
+    return asdict(self)
+
+
+def evaluate(cfg: TaskCfg, checkpoint: Path, info: dict, episodes: int, max_steps: int | None = None) -> EvalResult:
+  """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps)."""
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  max_steps = max_steps or 10 * env.max_episode_length * max(1, episodes // env.num_envs + 1)
+  running = torch.zeros(env.num_envs, device=env.device)
+  returns, lengths, failures = [], [], 0
+  weighted: dict[str, float] = {}
+  obs = vec_env.get_observations()
+  with torch.inference_mode():
+    for _ in range(max_steps):
+      lengths_before = env.episode_length_buf.clone()
+      obs, reward, dones, extras = vec_env.step(policy(obs))
+      terminated = dones.bool() & ~extras["time_outs"]
+      running += reward
+      done = dones.nonzero(as_tuple=False).squeeze(-1)
+      if done.numel() == 0:
+        continue
+      count = done.numel()
+      failures += int(terminated[done].sum())
+      returns += running[done].tolist()
+      lengths += ((lengths_before[done] + 1).float() * env.step_dt).tolist()
+      running[done] = 0.0
+      for key, value in extras["log"].items():
+        if key.startswith("Metrics/"):
+          weighted[key] = weighted.get(key, 0.0) + float(value) * count
+      if len(returns) >= episodes:
+        break
+  n = len(returns)
+  if n == 0:
+    raise RuntimeError(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
+  return EvalResult(
+    episodes=n, failure_rate=failures / n, mean_return=sum(returns) / n, mean_length_s=sum(lengths) / n,
+    metrics={key.removeprefix("Metrics/"): total / n for key, total in weighted.items()},
+  )
