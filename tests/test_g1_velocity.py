@@ -167,3 +167,20 @@ def test_observations_see_the_velocity_a_push_just_set():
   quat = env.sim.qpos[:, ent.root_qpos_adr + 3 : ent.root_qpos_adr + 7]
   lin_b = quat_apply_inverse(quat, env.sim.qvel[:, ent.root_dof_adr : ent.root_dof_adr + 3])
   assert torch.allclose(obs["critic"][:, :3], lin_b, atol=1e-6)
+
+
+def test_skipping_the_forward_after_resets_leaves_observations_unchanged():
+  # G1Velocity turns forward_on_reset off because its observations read only qpos/qvel; this
+  # checks that claim: with and without the forward, reset worlds observe the same values.
+  observations = []
+  for forward in (True, False):
+    torch.manual_seed(3)
+    cfg = _small_cfg()
+    cfg.seed = 3
+    cfg.sim.forward_on_reset = forward
+    env = ManagerBasedRlEnv(cfg)
+    env.sim.qvel[0, 0] = float("nan")  # world 0 blows up and is reset in the next step
+    obs, *_ = env.step(_zero_action(env))
+    observations.append(obs)
+  for group in ("actor", "critic"):
+    assert torch.equal(observations[0][group][0], observations[1][group][0])

@@ -123,7 +123,8 @@ class ManagerBasedRlEnv(gym.Env):
     self.sim.reset(env_ids, qpos, qvel)
     if self.event_manager.has("reset"):
       self.event_manager.apply("reset", env_ids)
-    self.sim.forward()
+    if self.cfg.sim.forward_on_reset:
+      self.sim.forward()
     self.state_cache.clear()
 
   def _reset_idx(self, env_ids: torch.Tensor) -> None:

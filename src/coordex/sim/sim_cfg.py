@@ -31,6 +31,10 @@ class SimCfg:
   """Model fields given one copy per world, so events can randomize them (e.g. geom_friction)."""
   use_graph: bool = True
   """Capture the control step (all substeps) once and replay it (CUDA graph; also on Warp's cpu device)."""
+  forward_on_reset: bool = True
+  """Run forward after resets so kinematics and sensors of reset worlds are fresh for the next
+  observation. A full forward over all worlds costs about a fifth of a control step; tasks whose
+  observations read only qpos/qvel (and commands, actions) can turn it off."""
 
   def __post_init__(self) -> None:
     if self.timestep <= 0:
