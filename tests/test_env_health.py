@@ -31,6 +31,9 @@ def test_injected_nan_in_one_world_is_caught_and_that_world_reset():
   assert env.episode_length_buf[2] == 0
   assert torch.equal(env.episode_length_buf[[0, 1, 3]], before[[0, 1, 3]] + 1)
   assert extras["log"]["Sim/nonfinite_worlds"] == 1.0
+  # The blown-up world's terms were NaN: they must not leak into the episode logs.
+  assert all(torch.isfinite(torch.as_tensor(v)).all() for v in extras["log"].values())
+  assert any(k.startswith("Episode_Reward/") for k in extras["log"]) and "Metrics/pole_angle" in extras["log"]
   assert env.sim_faults == {"nonfinite": 1, "overflow": 0}
 
 

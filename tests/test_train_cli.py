@@ -33,7 +33,7 @@ def test_train_writes_config_and_checkpoints_then_resume_continues(tmp_path: Pat
 
   train_cli.main([f"resume={run}", "agent.max_iterations=5", "onnx=false"])
   out = capsys.readouterr().out
-  assert "resumed from" in out and "at iteration 2" in out
+  assert "resumed from" in out and "3 iterations done" in out
   assert torch.load(run / "model_4.pt", weights_only=False)["iter"] == 4
   assert "it     5/5" in out
 

@@ -96,9 +96,8 @@ class ManagerBasedRlEnv(gym.Env):
     faulty = nonfinite | overflow
     dones = self.termination_manager.compute() | faulty
     self.time_outs = self.termination_manager.time_outs & ~faulty
-    self.reward = self.reward_manager.compute(self.step_dt)
-    self.reward = torch.where(faulty, torch.zeros_like(self.reward), self.reward)
-    self.metrics_manager.compute()
+    self.reward = self.reward_manager.compute(self.step_dt, valid=~faulty)
+    self.metrics_manager.compute(valid=~faulty)
 
     self.extras = {"log": {}}
     reset_ids = dones.nonzero(as_tuple=False).squeeze(-1)

@@ -22,10 +22,13 @@ class MetricsManager:
     self.sums = {t.name: torch.zeros(env.num_envs, device=env.device) for t in self.terms}
     self.steps = torch.zeros(env.num_envs, device=env.device)
 
-  def compute(self) -> None:
-    self.steps += 1
+  def compute(self, valid: torch.Tensor | None = None) -> None:
+    """Accumulate one step; worlds where `valid` is False (blown-up physics) add nothing."""
+    counted = valid.float() if valid is not None else 1.0
+    self.steps += counted
     for t in self.terms:
-      self.sums[t.name] += t(self._env)
+      value = t(self._env)
+      self.sums[t.name] += value if valid is None else torch.where(valid, value, torch.zeros_like(value))
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     steps = self.steps[env_ids].clamp(min=1)

@@ -28,13 +28,16 @@ class RewardManager:
     self.reward = torch.zeros(env.num_envs, device=env.device)
     self.step_values = {t.name: torch.zeros(env.num_envs, device=env.device) for t in self.terms}
 
-  def compute(self, dt: float) -> torch.Tensor:
+  def compute(self, dt: float, valid: torch.Tensor | None = None) -> torch.Tensor:
+    """Weighted sum of the terms; worlds where `valid` is False (blown-up physics) score 0 everywhere."""
     self.reward.zero_()
     for t in self.terms:
       value = t(self._env)
       if value.shape != self.reward.shape:
         raise ValueError(f"reward term {t.name!r} must return ({self._env.num_envs},), got {tuple(value.shape)}")
       weighted = value * (t.cfg.weight * dt)
+      if valid is not None:
+        weighted = torch.where(valid, weighted, torch.zeros_like(weighted))
       self.step_values[t.name] = weighted
       self.reward += weighted
       self.episode_sums[t.name] += weighted

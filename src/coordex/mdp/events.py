@@ -61,14 +61,14 @@ def reset_joints_by_offset(
 ) -> None:
   """Default joint positions plus a uniform offset, clamped into the joint range; random velocities."""
   ent = env.scene[entity]
-  ids = ent.find_joints(joint_names)[0] if joint_names is not None else list(range(len(ent.joint_names)))
-  n = env_ids.numel()
-  q = ent.default_joint_pos[env_ids][:, ids] + _sample(position_range, (n, len(ids)), env.device)
-  limits = ent.joint_limits[ids]
+  cols = ent.joint_columns(joint_names)
+  n, k = env_ids.numel(), cols.index.numel()
+  q = ent.default_joint_pos[env_ids][:, cols.index] + _sample(position_range, (n, k), env.device)
+  limits = ent.joint_limits[cols.index]
   limited = limits[:, 1] > limits[:, 0]
   q = torch.where(limited, q.clamp(limits[:, 0], limits[:, 1]), q)
-  env.sim.qpos[env_ids[:, None], ent.joint_qpos_adr[ids]] = q
-  env.sim.qvel[env_ids[:, None], ent.joint_dof_adr[ids]] = _sample(velocity_range, (n, len(ids)), env.device)
+  env.sim.qpos[env_ids[:, None], cols.qpos] = q
+  env.sim.qvel[env_ids[:, None], cols.dof] = _sample(velocity_range, (n, k), env.device)
 
 
 def push_by_setting_velocity(
@@ -147,10 +147,9 @@ def randomize_joint_default_offset(
 ) -> None:
   """Per-world calibration error: the default joint pose (action offset and observation zero) moves."""
   ent = env.scene[entity]
-  ids = ent.find_joints(joint_names)[0] if joint_names is not None else list(range(len(ent.joint_names)))
-  nominal = ent.nominal_joint_pos[ids]
-  offset = _sample(offset_range, (env_ids.numel(), len(ids)), env.device)
-  ent.default_joint_pos[env_ids[:, None], torch.as_tensor(ids, device=env.device)] = nominal + offset
+  cols = ent.joint_columns(joint_names)
+  offset = _sample(offset_range, (env_ids.numel(), cols.index.numel()), env.device)
+  ent.default_joint_pos[env_ids[:, None], cols.index] = ent.nominal_joint_pos[cols.index] + offset
 
 
 def randomize_actuator_gains(

@@ -100,7 +100,7 @@ class FeetAirTime:
     n_feet = len(cfg.params["sensors"])
     self.air = torch.zeros(env.num_envs, n_feet, device=env.device)
     self.was_contact = torch.ones(env.num_envs, n_feet, dtype=torch.bool, device=env.device)
-    self.adrs = [env.scene.sensor(s).adr for s in cfg.params["sensors"]]
+    self.adrs = torch.tensor([env.scene.sensor(s).adr for s in cfg.params["sensors"]], device=env.device)
 
   def __call__(self, env: Any, sensors: tuple[str, ...], threshold: float, command: str = "base_velocity"):
     contact = env.sim.sensordata[:, self.adrs] > 0

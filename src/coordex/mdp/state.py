@@ -13,6 +13,14 @@ import torch
 from coordex.utils.math import quat_apply_inverse
 
 GRAVITY_DIR = (0.0, 0.0, -1.0)
+_GRAVITY: dict[torch.device, torch.Tensor] = {}
+
+
+def _gravity(device: torch.device) -> torch.Tensor:
+  # Made once per device: a host-to-device copy every step would also synchronize the stream.
+  if device not in _GRAVITY:
+    _GRAVITY[device] = torch.tensor(GRAVITY_DIR, device=device)
+  return _GRAVITY[device]
 
 
 def _floating(env: Any, entity: str):
@@ -65,8 +73,7 @@ def projected_gravity_b(env: Any, entity: str = "robot") -> torch.Tensor:
   """Unit gravity direction in the base frame ((0, 0, -1) when upright)."""
 
   def compute() -> torch.Tensor:
-    gravity = torch.tensor(GRAVITY_DIR, device=env.device).expand(env.num_envs, 3)
-    return _rotate_into_base(env, entity, gravity)
+    return _rotate_into_base(env, entity, _gravity(env.device).expand(env.num_envs, 3))
 
   return _cached(env, ("projected_gravity_b", entity), compute)
 

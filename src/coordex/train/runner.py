@@ -92,7 +92,9 @@ def train(
   runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device))
   if checkpoint is not None:
     runner.load(str(checkpoint), map_location=str(env.device))
-    print(f"resumed from {checkpoint} at iteration {runner.current_learning_iteration}", flush=True)
+    # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
+    runner.current_learning_iteration += 1
+    print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
   remaining = cfg.agent.max_iterations - runner.current_learning_iteration
   start = time.time()
   try:
