@@ -755,3 +755,44 @@ def test_step_returns_obs_reward_terminated_time_outs_extras():
   assert torch.equal(extras["time_outs"], time_outs)
   assert env.episode_length_buf.tolist() == [0] * NUM_ENVS
   assert math.isclose(env.step_dt, env.cfg.sim.timestep * env.cfg.decimation)
+
+
+# --------------------------------------------------------------------------------------------------
+# class terms of every manager get reset(env_ids); joint-target commands need joint ranges
+
+
+class CountingEvent:
+  """A class event term that records which envs it was reset for."""
+
+  def __init__(self, env, cfg):
+    self.reset_ids: list[list[int]] = []
+
+  def __call__(self, env, env_ids):
+    pass
+
+  def reset(self, env_ids):
+    self.reset_ids.append(sorted(env_ids.tolist()))
+
+
+@dataclass
+class CountingEvents:
+  counter: EventTermCfg = term(EventTermCfg, func=CountingEvent, mode="reset")
+
+
+def test_class_event_terms_are_reset_with_the_reset_envs():
+  env = ManagerBasedRlEnv(cartpole_cfg(events=CountingEvents()))
+  counter = env.event_manager.terms["reset"][0]._instance
+  counter.reset_ids.clear()
+  env._reset_idx(torch.tensor([1, 3]))
+  assert counter.reset_ids == [[1, 3]]
+
+
+@dataclass
+class HingeTargets:
+  # The cart-pole hinge turns freely: it has no range to draw goals from.
+  targets: mdp.JointTargetCommandCfg = term(mdp.JointTargetCommandCfg, entity="cartpole", joint_names=("hinge",))
+
+
+def test_joint_target_command_refuses_joints_without_a_range():
+  with pytest.raises(ValueError, match=r"joints \['hinge'\] have no range"):
+    ManagerBasedRlEnv(cartpole_cfg(commands=HingeTargets()))

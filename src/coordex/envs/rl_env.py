@@ -137,6 +137,7 @@ class ManagerBasedRlEnv(gym.Env):
       self.command_manager,
       self.curriculum_manager,
       self.metrics_manager,
+      self.event_manager,
     ):
       log.update(manager.reset(env_ids))
     if hasattr(self, "observation_manager"):

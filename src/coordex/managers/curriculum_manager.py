@@ -28,4 +28,6 @@ class CurriculumManager:
         self.state[t.name] = value
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, float | torch.Tensor]:
+    for t in self.terms:
+      t.reset(env_ids)
     return {f"Curriculum/{name}": value for name, value in self.state.items()}

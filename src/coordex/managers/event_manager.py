@@ -58,6 +58,12 @@ class EventManager:
     for t in self.terms[mode]:
       t(self._env, env_ids)
 
+  def reset(self, env_ids: torch.Tensor) -> dict[str, float]:
+    for mode in MODES:
+      for t in self.terms[mode]:
+        t.reset(env_ids)
+    return {}
+
   def describe(self) -> str:
     rows = [f"  {t.name:<32} {mode}" for mode in MODES for t in self.terms[mode]]
     return "events\n" + "\n".join(rows)

@@ -27,6 +27,12 @@ class UniformVelocityCommand(CommandTerm):
     high = [cfg.lin_vel_x[1], cfg.lin_vel_y[1], cfg.ang_vel_z[1]]
     self._low = torch.tensor(low, device=env.device)
     self._high = torch.tensor(high, device=env.device)
+    self._steps = torch.zeros(env.num_envs, device=env.device)
+
+  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    log = super().reset(env_ids)
+    self._steps[env_ids] = 0.0
+    return log
 
   @property
   def command(self) -> torch.Tensor:
@@ -39,8 +45,10 @@ class UniformVelocityCommand(CommandTerm):
     self._command.copy_(torch.where(env_mask[:, None], cmd, self._command))
 
   def update(self, dt: float) -> None:
-    # Running mean over the episode of the tracking errors (reported at reset).
-    steps = self.env.episode_length_buf.clamp(min=1).float()
+    # Running mean over the episode of the tracking errors (reported at reset). Its own step count:
+    # episode_length_buf starts at random values when training begins.
+    self._steps += 1
+    steps = self._steps
     lin = state.root_lin_vel_b(self.env, self.cfg.entity)[:, :2]
     ang = state.root_ang_vel_b(self.env, self.cfg.entity)[:, 2]
     err_xy = torch.linalg.norm(self._command[:, :2] - lin, dim=1)
@@ -80,6 +88,9 @@ class JointTargetCommand(CommandTerm):
     self.joint_index = torch.tensor(ids, device=env.device)
     self._entity = ent
     limits = ent.joint_limits[self.joint_index]
+    unlimited = [n for n, (lo, hi) in zip(self.joint_names, limits.tolist()) if hi <= lo]
+    if unlimited:
+      raise ValueError(f"JointTargetCommand draws goals inside joint ranges; joints {unlimited} have no range")
     self._low, self._high = limits[:, 0], limits[:, 1]
     home = ent.nominal_joint_pos[self.joint_index]
     self._command = home.repeat(env.num_envs, 1)
