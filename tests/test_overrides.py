@@ -234,3 +234,14 @@ def test_none_disables_a_term(cfg):
 def test_dict_param_accepts_list_for_tuple(cfg):
   out = apply_overrides(cfg, ["events.reset_joints.params.position_range=[-0.1,0.1]"])
   assert out.events.reset_joints.params["position_range"] == (-0.1, 0.1)
+
+
+def test_string_fields_keep_the_text_as_typed(cfg):
+  out = apply_overrides(cfg, ["agent.run_name=1e3", "agent.experiment_name=0x10"])
+  assert out.agent.run_name == "1e3" and out.agent.experiment_name == "0x10"
+
+
+@pytest.mark.parametrize("text", ["actions.cart.clip=[1,-1]", "observations.actor.joint_pos.clip=[2,1]"])
+def test_reversed_clip_ranges_are_refused(cfg, text):
+  with pytest.raises(ValueError, match="low > high"):
+    apply_overrides(cfg, [text])

@@ -54,6 +54,8 @@ def test_train_reports_bad_input_clearly(tmp_path: Path):
     train_cli.main(["task=Cartpole", "agent.max_iteration=3"])
   with pytest.raises(SystemExit, match="does not exist"):
     train_cli.main([f"resume={tmp_path / 'missing'}"])
+  with pytest.raises(SystemExit, match="expected true or false"):
+    train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "onnx=yes", "agent.max_iterations=1", *FAST])
 
 
 def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):

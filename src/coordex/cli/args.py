@@ -7,7 +7,7 @@ import sys
 from coordex.envs.registry import TaskCfg, list_tasks, make_task_cfg
 from coordex.sim.devices import default_device
 from coordex.train.distributed import rank_device, rank_info, rank_seed
-from coordex.train.overrides import OverrideError, apply_overrides
+from coordex.train.overrides import OverrideError, apply_overrides, parse_value
 
 CPU_NUM_ENVS = 16
 """Worlds used on a machine without a GPU unless scene.num_envs is given."""
@@ -28,6 +28,14 @@ def split_args(argv: list[str], options: dict[str, str | None]) -> tuple[dict[st
     else:
       overrides.append(arg)
   return found, overrides
+
+
+def flag(options: dict[str, str | None], name: str) -> bool:
+  """A true/false CLI option; anything else is an error, not a silent false."""
+  value = parse_value(options[name] or "")
+  if not isinstance(value, bool):
+    raise SystemExit(f"error: {name}={options[name]!r}: expected true or false")
+  return value
 
 
 def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:

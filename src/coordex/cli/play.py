@@ -10,7 +10,7 @@ import os
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, split_args
+from coordex.cli.args import build_task_cfg, flag, split_args
 from coordex.train.checkpoint import latest_checkpoint, read_run_info
 
 USAGE = __doc__
@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> None:
   keys = {o.split("=", 1)[0] for o in overrides}
   defaults = [] if "scene.num_envs" in keys else ["scene.num_envs=1"]
   cfg = build_task_cfg(info["task"], info["overrides"] + defaults + overrides)
-  viewer = opts["viewer"] == "true" or (opts["viewer"] == "auto" and bool(os.environ.get("DISPLAY")))
+  viewer = bool(os.environ.get("DISPLAY")) if opts["viewer"] == "auto" else flag(opts, "viewer")
   if viewer and not os.environ.get("DISPLAY"):
     raise SystemExit("error: viewer=true needs a display (DISPLAY is unset); use video=out.mp4 instead")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, split_args
+from coordex.cli.args import build_task_cfg, flag, split_args
 from coordex.envs.registry import list_tasks
 from coordex.train.checkpoint import latest_checkpoint, read_run_info
 
@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> None:
   from coordex.train.runner import train  # torch/rsl-rl import is slow: only after the args are valid
 
   try:
-    train(cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=opts["onnx"] == "true")
+    train(cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"))
   except KeyboardInterrupt:
     raise SystemExit(130) from None
 

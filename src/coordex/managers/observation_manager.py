@@ -25,6 +25,12 @@ class ObsTermCfg(TermCfg):
   history_length: int = 0
   """Stack this many most recent frames (oldest first); 0 keeps only the current frame."""
 
+  def __post_init__(self) -> None:
+    if self.clip is not None and self.clip[0] > self.clip[1]:
+      raise ValueError(f"observation clip {self.clip} has low > high; give (low, high)")
+    if self.history_length < 0:
+      raise ValueError(f"history_length must be >= 0 frames, got {self.history_length}")
+
 
 @dataclass
 class ObsGroupCfg:

@@ -71,6 +71,10 @@ class JointPositionActionCfg(ActionTermCfg):
   clip: tuple[float, float] | None = None
   """Clamp raw actions to this range before scaling (declared, so never a silent change)."""
 
+  def __post_init__(self) -> None:
+    if self.clip is not None and self.clip[0] > self.clip[1]:
+      raise ValueError(f"action clip {self.clip} has low > high; give (low, high)")
+
 
 class CommandedJointPositionAction(ActionTerm):
   """Zero-width term: sends a command's joint targets (e.g. arm targets from IK) to actuators."""

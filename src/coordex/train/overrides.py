@@ -50,12 +50,13 @@ def apply_overrides(cfg: Any, assignments: list[str]) -> Any:
   cfg = copy.deepcopy(cfg)
   for text in assignments:
     key, value = parse_assignment(text)
-    set_path(cfg, key, value)
+    set_path(cfg, key, value, raw=text.split("=", 1)[1].strip())
   revalidate(cfg)
   return cfg
 
 
-def set_path(cfg: Any, key: str, value: Any) -> None:
+def set_path(cfg: Any, key: str, value: Any, raw: str | None = None) -> None:
+  """Set cfg's field at dotted `key`; `raw` is the text as typed, used as it is for string fields."""
   parts = key.split(".")
   node = cfg
   for depth, part in enumerate(parts[:-1]):
@@ -69,6 +70,8 @@ def set_path(cfg: Any, key: str, value: Any) -> None:
   hints = _field_types(node, key)
   if leaf not in hints:
     raise OverrideError(f"unknown key {key!r}: valid keys under {_where(parts)} are {sorted(hints)}")
+  if raw is not None and _is_plain_string_field(hints[leaf]) and value is not None and not isinstance(value, str):
+    value = raw  # run_name=1e3 means the text "1e3", not the number 1000.0
   setattr(node, leaf, _coerce(value, hints[leaf], key))
 
 
@@ -183,6 +186,13 @@ def _resolve_code(value: Any, key: str, want_class: bool) -> Any:
   if want_class and not isinstance(obj, type) or not callable(obj):
     raise OverrideError(f"{key}={value!r}: {value} is not a {kind}")
   return obj
+
+
+def _is_plain_string_field(annotation: Any) -> bool:
+  if annotation is str:
+    return True
+  args = typing.get_args(annotation)
+  return typing.get_origin(annotation) in (Union, types.UnionType) and set(args) == {str, type(None)}
 
 
 def _is_term_cfg(cls: type) -> bool:
