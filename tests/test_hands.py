@@ -247,3 +247,16 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   assert palm_rise == pytest.approx(0.1, abs=1e-3)
   assert bottle_rise > 0.08, (bottle_rise, tip_forces())
   assert tip_forces()[0] > 1.0
+
+
+def test_attached_hand_brings_its_home_pose():
+  # The hand's own open pose applies when it is attached, without the parent repeating it.
+  from coordex.scene import InitialStateCfg
+  from coordex_tasks.robots import g1_wuji_entity
+
+  robot = g1_wuji_entity()
+  robot.init_state = InitialStateCfg(pos=robot.init_state.pos, joint_pos={"left_knee_joint": 0.5})
+  robot.attachments[0].entity.init_state = InitialStateCfg(joint_pos={"right_finger1_joint1": 0.3})
+  ent = Scene(SceneCfg(entities={"robot": robot}), torch.device("cpu"))["robot"]
+  home = dict(zip(ent.joint_names, ent.nominal_joint_pos.tolist()))
+  assert abs(home["right_finger1_joint1"] - 0.3) < 1e-6 and abs(home["left_knee_joint"] - 0.5) < 1e-6

@@ -95,7 +95,7 @@ class Entity:
 
   def _default_state(self, mjm: mujoco.MjModel, cfg: EntityCfg, device: torch.device):
     joint_pos = mjm.qpos0[self.joint_qpos_adr.cpu().numpy()].astype(np.float64)
-    for i, value in resolve_values(cfg.init_state.joint_pos, self.joint_names, "joint").items():
+    for i, value in resolve_values(_home_joint_pos(cfg), self.joint_names, "joint").items():
       joint_pos[i] = value
     root = np.array([*cfg.init_state.pos, *cfg.init_state.quat], dtype=np.float64)
     return (
@@ -136,6 +136,15 @@ class Entity:
     if key not in self._lookups:
       self._lookups[key] = resolve_names(patterns, names, f"{kind} of {self.name!r}")
     return self._lookups[key]
+
+
+def _home_joint_pos(cfg: EntityCfg) -> dict[str, float]:
+  """The entity's home joint patterns, after those of its attachments (a hand's open pose, say)."""
+  merged: dict[str, float] = {}
+  for attachment in cfg.attachments:
+    merged.update(_home_joint_pos(attachment.entity))
+  merged.update(cfg.init_state.joint_pos)
+  return merged
 
 
 class Scene:

@@ -62,7 +62,8 @@ class AttachmentCfg:
   """Another entity attached rigidly to a body of this one (e.g. a hand on a wrist)."""
 
   entity: EntityCfg
-  """What is attached; its root must have no free joint."""
+  """What is attached; its root must have no free joint. Its init_state.joint_pos joins the parent's
+  home pose (the parent's own patterns win); its init_state pos/quat are unused (see pos, quat here)."""
   parent_body: str
   """Body on the parent entity that carries the mount frame."""
   pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
