@@ -474,7 +474,6 @@ def test_time_outs_apart_from_failures_and_failure_wins():
   assert terminated.tolist() == [False, True, True, False]
   assert time_outs.tolist() == [True, False, False, False]
   assert torch.equal(extras["time_outs"], time_outs)
-  assert env.termination_manager.dones.tolist() == [True, True, True, False]
   assert env.episode_length_buf.tolist() == [0, 0, 0, 2]
   # Each term's share of the envs that ended: deadline hit envs 0 and 1 of the ended {0, 1, 2}.
   assert extras["log"]["Episode_Termination/deadline"] == pytest.approx(2 / 3)

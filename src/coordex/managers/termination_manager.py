@@ -48,10 +48,6 @@ class TerminationManager:
     self.time_outs &= ~self.terminated
     return self.terminated | self.time_outs
 
-  @property
-  def dones(self) -> torch.Tensor:
-    return self.terminated | self.time_outs
-
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     log = {f"Episode_Termination/{t.name}": self.term_values[t.name][env_ids].float().mean() for t in self.terms}
     for t in self.terms:
