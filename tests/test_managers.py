@@ -449,7 +449,7 @@ def test_episode_reward_sums_logged_per_second_at_reset():
   assert log["Episode_Reward/ramp"] == pytest.approx(ramp_sum / 0.1, rel=1e-5)
   assert "Episode_Reward/off" not in log
   # The sums restart with the new episode.
-  assert torch.equal(env.reward_manager.episode_sums["const"], torch.zeros(NUM_ENVS))
+  assert torch.equal(env.reward_manager.episode_sums, torch.zeros_like(env.reward_manager.episode_sums))
 
 
 # --------------------------------------------------------------------------------------------------

@@ -19,35 +19,49 @@ class RewardTermCfg(TermCfg):
 
 
 class RewardManager:
-  """Sums weighted terms; logs each term's mean episode sum per second of episode."""
+  """Sums weighted terms; logs each term's mean episode sum per second of episode.
+
+  The terms' values are stacked into one (num_envs, num_terms) tensor, so weighting, masking and
+  the episode sums take a handful of tensor ops per step whatever the number of terms.
+  """
 
   def __init__(self, cfg: object, env: Any):
     self._env = env
     self.terms = [ResolvedTerm(n, t, env) for n, t in iter_terms(cfg, RewardTermCfg) if t.weight != 0.0]
-    self.episode_sums = {t.name: torch.zeros(env.num_envs, device=env.device) for t in self.terms}
+    self._weights = torch.tensor([t.cfg.weight for t in self.terms], device=env.device)
+    self.episode_sums = torch.zeros(env.num_envs, len(self.terms), device=env.device)
+    self.weighted = torch.zeros_like(self.episode_sums)
+    """This step's weight * value * dt per term, (num_envs, num_terms)."""
     self.reward = torch.zeros(env.num_envs, device=env.device)
-    self.step_values = {t.name: torch.zeros(env.num_envs, device=env.device) for t in self.terms}
+
+  @property
+  def step_values(self) -> dict[str, torch.Tensor]:
+    """This step's weighted contribution of each term, by name."""
+    return {t.name: self.weighted[:, i] for i, t in enumerate(self.terms)}
 
   def compute(self, dt: float, valid: torch.Tensor | None = None) -> torch.Tensor:
     """Weighted sum of the terms; worlds where `valid` is False (blown-up physics) score 0 everywhere."""
-    self.reward.zero_()
+    if not self.terms:
+      return self.reward
+    values = []
     for t in self.terms:
       value = t(self._env)
       if value.shape != self.reward.shape:
         raise ValueError(f"reward term {t.name!r} must return ({self._env.num_envs},), got {tuple(value.shape)}")
-      weighted = value * (t.cfg.weight * dt)
-      if valid is not None:
-        weighted = torch.where(valid, weighted, torch.zeros_like(weighted))
-      self.step_values[t.name] = weighted
-      self.reward += weighted
-      self.episode_sums[t.name] += weighted
+      values.append(value)
+    weighted = torch.stack(values, dim=1) * (self._weights * dt)
+    if valid is not None:
+      weighted = torch.where(valid[:, None], weighted, torch.zeros_like(weighted))
+    self.weighted = weighted
+    self.episode_sums += weighted
+    self.reward = weighted.sum(dim=1)
     return self.reward
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
-    log = {}
+    means = self.episode_sums[env_ids].mean(dim=0) / self._env.max_episode_length_s
+    log = {f"Episode_Reward/{t.name}": means[i] for i, t in enumerate(self.terms)}
+    self.episode_sums[env_ids] = 0.0
     for t in self.terms:
-      log[f"Episode_Reward/{t.name}"] = self.episode_sums[t.name][env_ids].mean() / self._env.max_episode_length_s
-      self.episode_sums[t.name][env_ids] = 0.0
       t.reset(env_ids)
     return log
 
