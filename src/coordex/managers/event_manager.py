@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch
 
 from coordex.managers.term import ResolvedTerm, TermCfg, iter_terms
@@ -29,16 +30,30 @@ class EventTermCfg(TermCfg):
 
 
 class EventManager:
+  """Applies event terms by mode.
+
+  Interval timers depend on nothing the simulation computes, so they live on the host: finding
+  which envs are due then needs no read-back from the GPU, and the due ids go to the device in a
+  non-blocking copy.
+  """
+
   def __init__(self, cfg: object, env: Any):
     self._env = env
     self.terms = {mode: [] for mode in MODES}
     for name, t in iter_terms(cfg, EventTermCfg):
       self.terms[t.mode].append(ResolvedTerm(name, t, env))
+    self._rng = np.random.default_rng(torch.initial_seed())
     self._time_left = {t.name: self._draw(t, env.num_envs) for t in self.terms["interval"]}
 
-  def _draw(self, t: ResolvedTerm, n: int) -> torch.Tensor:
+  def _draw(self, t: ResolvedTerm, n: int) -> np.ndarray:
     low, high = t.cfg.interval_range_s
-    return torch.rand(n, device=self._env.device) * (high - low) + low
+    return self._rng.uniform(low, high, size=n)
+
+  def _to_device(self, ids: np.ndarray) -> torch.Tensor:
+    host = torch.from_numpy(ids)
+    if self._env.device.type == "cuda":
+      return host.pin_memory().to(self._env.device, non_blocking=True)
+    return host
 
   def has(self, mode: str) -> bool:
     return bool(self.terms[mode])
@@ -48,10 +63,10 @@ class EventManager:
       for t in self.terms["interval"]:
         left = self._time_left[t.name]
         left -= dt
-        due = (left <= 0).nonzero(as_tuple=False).squeeze(-1)
-        if due.numel():
-          left[due] = self._draw(t, due.numel())
-          t(self._env, due)
+        due = np.flatnonzero(left <= 0)
+        if due.size:
+          left[due] = self._draw(t, due.size)
+          t(self._env, self._to_device(due))
       return
     if env_ids is None:
       env_ids = torch.arange(self._env.num_envs, device=self._env.device)
