@@ -80,6 +80,7 @@ class ManagerBasedRlEnv(gym.Env):
   def reset(self, *, seed: int | None = None, options: dict | None = None):
     if seed is not None:
       torch.manual_seed(seed)
+      self.event_manager.seed(seed)
     self._reset_idx(self._all_ids)
     self.obs = self.observation_manager.compute()
     return self.obs, self.extras

@@ -45,6 +45,10 @@ class EventManager:
     self._rng = np.random.default_rng(torch.initial_seed())
     self._time_left = {t.name: self._draw(t, env.num_envs) for t in self.terms["interval"]}
 
+  def seed(self, seed: int) -> None:
+    """Reseed the host-side interval timers (torch's generator seeds everything else)."""
+    self._rng = np.random.default_rng(seed)
+
   def _draw(self, t: ResolvedTerm, n: int) -> np.ndarray:
     low, high = t.cfg.interval_range_s
     return self._rng.uniform(low, high, size=n)
