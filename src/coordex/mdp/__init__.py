@@ -1,12 +1,12 @@
 """Reusable MDP terms: observations, rewards, terminations, events, commands and actions."""
 
-from coordex.mdp.actions import (
+from coordex.mdp.actions import (  # noqa: F401  (re-exported)
   CommandedJointPositionAction,
   CommandedJointPositionActionCfg,
   JointPositionAction,
   JointPositionActionCfg,
 )
-from coordex.mdp.commands import (
+from coordex.mdp.commands import (  # noqa: F401  (re-exported)
   JointTargetCommand,
   JointTargetCommandCfg,
   UniformVelocityCommand,

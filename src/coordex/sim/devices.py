@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import torch
-import warp as wp
 
 
 def resolve_device(device: str) -> tuple[torch.device, str]:
