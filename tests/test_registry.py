@@ -13,7 +13,7 @@ import gymnasium as gym
 import pytest
 import torch
 
-from coordex.cli.args import CPU_NUM_ENVS, build_task_cfg, split_args
+from coordex.cli.args import build_task_cfg, split_args
 from coordex.envs import ManagerBasedRlEnv, list_tasks, make_task_cfg, task_cfg_class
 from coordex.envs import registry as registry_module
 from coordex.scene import EntityCfg
@@ -141,11 +141,13 @@ def test_split_args_help_exits_cleanly():
 
 
 def test_build_task_cfg_without_cuda_picks_cpu_and_caps_worlds(no_gpu, capsys):
-  cfg = build_task_cfg("Cartpole", ["sim.solver=cg"])
+  cfg = build_task_cfg("G1Velocity", ["sim.solver=cg"])
   assert cfg.device == "cpu"
-  assert make_task_cfg("Cartpole").scene.num_envs > CPU_NUM_ENVS
-  assert cfg.scene.num_envs == CPU_NUM_ENVS
+  assert make_task_cfg("G1Velocity").scene.num_envs > cfg.cpu_num_envs
+  assert cfg.scene.num_envs == cfg.cpu_num_envs == 16
   assert cfg.sim.solver == "cg"
+  # A task may choose its own cpu world count (the cart-pole keeps its 64).
+  assert build_task_cfg("Cartpole", []).scene.num_envs == 64
   assert "no CUDA GPU" in capsys.readouterr().err
 
 

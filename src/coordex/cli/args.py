@@ -9,8 +9,6 @@ from coordex.sim.devices import default_device
 from coordex.train.distributed import rank_device, rank_info, rank_seed
 from coordex.train.overrides import OverrideError, apply_overrides, parse_value
 
-CPU_NUM_ENVS = 16
-"""Worlds used on a machine without a GPU unless scene.num_envs is given."""
 
 
 def split_args(argv: list[str], options: dict[str, str | None]) -> tuple[dict[str, str | None], list[str]]:
@@ -59,8 +57,8 @@ def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
     cfg.device = default_device()
     if cfg.device == "cpu":
       message = "no CUDA GPU found: running on the cpu"
-      if "scene.num_envs" not in keys and cfg.scene.num_envs > CPU_NUM_ENVS:
-        cfg.scene.num_envs = CPU_NUM_ENVS
-        message += f" with {CPU_NUM_ENVS} worlds (set scene.num_envs=N and device=... to choose)"
+      if "scene.num_envs" not in keys and cfg.scene.num_envs > cfg.cpu_num_envs:
+        cfg.scene.num_envs = cfg.cpu_num_envs
+        message += f" with {cfg.cpu_num_envs} worlds (set scene.num_envs=N and device=... to choose)"
       print(message, file=sys.stderr, flush=True)
   return cfg

@@ -22,6 +22,8 @@ class TaskCfg(ManagerBasedRlEnvCfg):
 
   agent: PpoRunnerCfg = field(default_factory=PpoRunnerCfg)
   """Runner, algorithm and network settings."""
+  cpu_num_envs: int = 16
+  """Worlds the CLI uses on a machine without a GPU, unless scene.num_envs is given."""
 
   task_name = ""  # set by registration; a class attribute, not a config field
 

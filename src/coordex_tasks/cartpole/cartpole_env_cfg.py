@@ -111,3 +111,4 @@ class CartpoleCfg(TaskCfg, task="Cartpole"):
   events: CartpoleEvents = field(default_factory=CartpoleEvents)
   metrics: CartpoleMetrics = field(default_factory=CartpoleMetrics)
   agent: PpoRunnerCfg = field(default_factory=_cartpole_agent)
+  cpu_num_envs: int = 64  # fast enough on a CPU, and fewer worlds learn less reliably
