@@ -72,3 +72,19 @@ def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):
   assert result["failure_rate"] > 0.5 and result["mean_length_s"] <= 2.0 + 1e-6
   assert "pole_angle" in result["metrics"]
   assert "failure rate" in capsys.readouterr().out
+
+
+def test_a_time_budget_ends_the_slice_with_a_checkpoint_to_resume_from(tmp_path: Path, capsys):
+  train_cli.main([
+    "task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=100000", "max_minutes=0.02", "onnx=false", *FAST,
+  ])
+  out = capsys.readouterr().out
+  assert "time budget of 0.02 min spent" in out
+  run = _run_dir(tmp_path)
+  last = max(int(p.stem.split("_")[1]) for p in run.glob("model_*.pt"))
+  assert 0 < last < 100000 - 1
+  train_cli.main([f"resume={run}", f"agent.max_iterations={last + 3}", "onnx=false"])
+  assert f"{last + 1} iterations done" in capsys.readouterr().out
+  assert (run / f"model_{last + 2}.pt").is_file()
+  with pytest.raises(SystemExit, match="max_minutes"):
+    train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "max_minutes=soon"])

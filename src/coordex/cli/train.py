@@ -1,4 +1,8 @@
-"""coordex-train task=NAME [key=value ...] [resume=RUN_DIR] [log_root=logs] | coordex-train list"""
+"""coordex-train task=NAME [key=value ...] [resume=RUN_DIR] [log_root=logs] [max_minutes=M] | coordex-train list
+
+max_minutes stops after the iteration in which that much wall clock has passed, saving a checkpoint:
+train in slices and continue each with resume=RUN_DIR.
+"""
 
 from __future__ import annotations
 
@@ -21,7 +25,7 @@ def main(argv: list[str] | None = None) -> None:
   if argv[0] in ("list", "--list"):
     print("\n".join(list_tasks()))
     return
-  opts, overrides = split_args(argv, {"task": None, "resume": None, "log_root": "logs", "onnx": "true"})
+  opts, overrides = split_args(argv, {"task": None, "resume": None, "log_root": "logs", "onnx": "true", "max_minutes": None})
   resume = Path(opts["resume"]) if opts["resume"] else None
   task = opts["task"]
   if resume is not None:
@@ -37,9 +41,24 @@ def main(argv: list[str] | None = None) -> None:
   from coordex.train.runner import train  # torch/rsl-rl import is slow: only after the args are valid
 
   try:
-    train(cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"))
+    train(
+      cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"),
+      max_minutes=_minutes(opts["max_minutes"]),
+    )
   except KeyboardInterrupt:
     raise SystemExit(130) from None
+
+
+def _minutes(text: str | None) -> float | None:
+  if text is None:
+    return None
+  try:
+    minutes = float(text)
+  except ValueError:
+    raise SystemExit(f"error: max_minutes={text!r}: expected a number of minutes") from None
+  if minutes <= 0:
+    raise SystemExit(f"error: max_minutes={text!r}: must be positive")
+  return minutes
 
 
 if __name__ == "__main__":

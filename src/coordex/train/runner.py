@@ -26,22 +26,41 @@ def seed_everything(seed: int) -> None:
   torch.manual_seed(seed)
 
 
-class CoordexRunner(OnPolicyRunner):
-  """OnPolicyRunner that prints one progress line per iteration (the full report goes to train.log)."""
+class TimeBudgetReached(Exception):
+  """Raised after the iteration during which a run's wall-clock budget ran out."""
 
-  def __init__(self, env: RslRlVecEnv, train_cfg: dict, log_dir: str | None, device: str):
+
+class CoordexRunner(OnPolicyRunner):
+  """OnPolicyRunner that prints one progress line per iteration (the full report goes to train.log)
+  and can stop cleanly once a wall-clock budget is spent."""
+
+  def __init__(
+    self, env: RslRlVecEnv, train_cfg: dict, log_dir: str | None, device: str, max_seconds: float | None = None
+  ):
     super().__init__(env, train_cfg, log_dir=log_dir, device=device)
     self._full_log = Path(log_dir) / "train.log" if log_dir else None
+    self._deadline = time.time() + max_seconds if max_seconds is not None else None
     rsl_log = self.logger.log
 
     def log(**kwargs):
       if self._full_log is None:
-        return rsl_log(**kwargs)
-      with open(self._full_log, "a") as sink, contextlib.redirect_stdout(sink):
         rsl_log(**kwargs)
-      self._print_progress(kwargs["it"], kwargs["start_it"], kwargs["total_it"])
+      else:
+        with open(self._full_log, "a") as sink, contextlib.redirect_stdout(sink):
+          rsl_log(**kwargs)
+        self._print_progress(kwargs["it"], kwargs["start_it"], kwargs["total_it"])
+      if self._time_is_up():
+        raise TimeBudgetReached
 
     self.logger.log = log
+
+  def _time_is_up(self) -> bool:
+    if self._deadline is None:
+      return False
+    up = torch.tensor([time.time() > self._deadline], device=self.device)
+    if self.is_distributed:  # every rank must stop after the same iteration, so rank 0 decides
+      torch.distributed.broadcast(up, src=0)
+    return bool(up.item())
 
   def _print_progress(self, it: int, start_it: int, total_it: int) -> None:
     lg = self.logger
@@ -71,8 +90,10 @@ def train(
   log_root: Path = Path("logs"),
   resume: Path | None = None,
   export_onnx: bool = True,
+  max_minutes: float | None = None,
 ) -> Path:
-  """Train until cfg.agent.max_iterations (counting a resumed run's earlier iterations). Returns the run folder."""
+  """Train until cfg.agent.max_iterations (counting a resumed run's earlier iterations), or until
+  max_minutes of wall clock have passed, saving a checkpoint to resume from. Returns the run folder."""
   seed_everything(cfg.seed)
   env = ManagerBasedRlEnv(cfg)
   print(env.describe(), flush=True)
@@ -89,26 +110,34 @@ def train(
   if ranks.is_main:  # under torchrun only rank 0 writes; the others train silently
     write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions)
   log_dir = str(run_dir) if ranks.is_main else None
-  runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device))
+  max_seconds = 60.0 * max_minutes if max_minutes is not None else None
+  runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device), max_seconds=max_seconds)
   if checkpoint is not None:
     runner.load(str(checkpoint), map_location=str(env.device))
     # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
     runner.current_learning_iteration += 1
     print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
-  remaining = cfg.agent.max_iterations - runner.current_learning_iteration
+  first_it = runner.current_learning_iteration
+  remaining = cfg.agent.max_iterations - first_it
   start = time.time()
   try:
     if remaining > 0:
       runner.learn(num_learning_iterations=remaining, init_at_random_ep_len=checkpoint is None)
     else:
       print(f"nothing to do: already at iteration {runner.current_learning_iteration} of {cfg.agent.max_iterations}")
+  except TimeBudgetReached:
+    if ranks.is_main:
+      path = run_dir / f"model_{runner.current_learning_iteration}.pt"
+      runner.save(str(path))
+      print(f"time budget of {max_minutes} min spent: saved {path}; continue with resume={run_dir}", flush=True)
   except KeyboardInterrupt:
     if ranks.is_main:
       path = run_dir / f"model_{runner.current_learning_iteration}.pt"
       runner.save(str(path))
       print(f"\ninterrupted: saved {path}; continue with resume={run_dir}", flush=True)
     raise
-  print(f"trained {remaining} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
+  done = runner.current_learning_iteration + 1 - first_it if remaining > 0 else 0
+  print(f"trained {done} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
   if export_onnx and ranks.is_main:
     runner.export_policy_to_onnx(str(run_dir / "exported"), filename="policy.onnx")
   return run_dir
