@@ -48,7 +48,7 @@ def test_graph_replay_equals_eager_stepping():
   for _ in range(25):
     graph_sim.step()
     eager_sim.step()
-  assert graph_sim._step_graph is not None, "the graph path must actually replay a captured graph"
+  assert "step" in graph_sim._graphs, "the graph path must actually replay a captured graph"
   assert torch.equal(graph_sim.qpos, eager_sim.qpos)
   assert torch.equal(graph_sim.qvel, eager_sim.qvel)
   assert graph_sim.time[0].item() == pytest.approx(25 * 4 * 0.005, rel=1e-5)

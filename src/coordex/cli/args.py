@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from coordex.envs.registry import TaskCfg, list_tasks, make_task_cfg
 from coordex.sim.devices import default_device
+from coordex.train.checkpoint import latest_checkpoint, read_run_info
 from coordex.train.distributed import rank_device, rank_info, rank_seed
 from coordex.train.overrides import OverrideError, apply_overrides, parse_value
 
@@ -26,6 +28,17 @@ def split_args(argv: list[str], options: dict[str, str | None]) -> tuple[dict[st
     else:
       overrides.append(arg)
   return found, overrides
+
+
+def load_run(option: str, value: str | None) -> tuple[Path, dict]:
+  """The checkpoint that a checkpoint=/resume= option names (a model_<it>.pt or its run folder) and its run info."""
+  if not value:
+    raise SystemExit(f"error: give {option}=PATH (a model_<it>.pt or its run folder)")
+  path = Path(value)
+  if not path.exists():
+    raise SystemExit(f"error: {option}={path} does not exist; give a run folder or a model_<it>.pt file")
+  checkpoint = latest_checkpoint(path)
+  return checkpoint, read_run_info(checkpoint)
 
 
 def flag(options: dict[str, str | None], name: str) -> bool:

@@ -10,8 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, split_args
-from coordex.train.checkpoint import latest_checkpoint, read_run_info
+from coordex.cli.args import build_task_cfg, load_run, split_args
 
 USAGE = __doc__
 
@@ -22,10 +21,7 @@ def main(argv: list[str] | None = None) -> None:
     print(USAGE)
     return
   opts, overrides = split_args(argv, {"checkpoint": None, "episodes": "1000", "json": None})
-  if not opts["checkpoint"] or not Path(opts["checkpoint"]).exists():
-    raise SystemExit(f"error: checkpoint={opts['checkpoint']} does not exist (a model_<it>.pt or its run folder)")
-  checkpoint = latest_checkpoint(Path(opts["checkpoint"]))
-  info = read_run_info(checkpoint)
+  checkpoint, info = load_run("checkpoint", opts["checkpoint"])
   cfg = build_task_cfg(info["task"], info["overrides"] + overrides)
 
   from coordex.train.evaluate import evaluate

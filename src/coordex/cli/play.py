@@ -8,10 +8,8 @@ from __future__ import annotations
 
 import os
 import sys
-from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, split_args
-from coordex.train.checkpoint import latest_checkpoint, read_run_info
+from coordex.cli.args import build_task_cfg, flag, load_run, split_args
 
 USAGE = __doc__
 
@@ -22,13 +20,7 @@ def main(argv: list[str] | None = None) -> None:
     print(USAGE)
     return
   opts, overrides = split_args(argv, {"checkpoint": None, "steps": "600", "video": None, "viewer": "false"})
-  if not opts["checkpoint"]:
-    raise SystemExit("error: give checkpoint=PATH (a model_<it>.pt or its run folder)")
-  path = Path(opts["checkpoint"])
-  if not path.exists():
-    raise SystemExit(f"error: checkpoint={path} does not exist")
-  checkpoint = latest_checkpoint(path)
-  info = read_run_info(checkpoint)
+  checkpoint, info = load_run("checkpoint", opts["checkpoint"])
   keys = {o.split("=", 1)[0] for o in overrides}
   defaults = [] if "scene.num_envs" in keys else ["scene.num_envs=1"]
   cfg = build_task_cfg(info["task"], info["overrides"] + defaults + overrides)

@@ -9,9 +9,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, split_args
+from coordex.cli.args import build_task_cfg, flag, load_run, split_args
 from coordex.envs.registry import list_tasks
-from coordex.train.checkpoint import latest_checkpoint, read_run_info
 
 USAGE = __doc__
 
@@ -29,9 +28,7 @@ def main(argv: list[str] | None = None) -> None:
   resume = Path(opts["resume"]) if opts["resume"] else None
   task = opts["task"]
   if resume is not None:
-    if not resume.exists():
-      raise SystemExit(f"error: resume={resume} does not exist; give a run folder or a model_<it>.pt file")
-    info = read_run_info(latest_checkpoint(resume))
+    _, info = load_run("resume", opts["resume"])
     if task and task != info["task"]:
       raise SystemExit(f"error: resume={resume} is a {info['task']!r} run, not {task!r}")
     task = info["task"]

@@ -107,9 +107,7 @@ class Simulation:
       self.data = mjw.make_data(mjm, nworld=num_worlds, nconmax=cfg.nconmax, njmax=cfg.njmax)
       self._reset_mask = wp.zeros(num_worlds, dtype=bool)
     self._bind_views()
-    self._step_graph = None
-    self._forward_graph = None
-    self._reset_graph = None
+    self._graphs: dict[str, wp.Graph] = {}
 
   def _share_stream_with_torch(self) -> wp.Stream:
     # Warp kernels and torch ops must run on one stream so that their order is the program's order,
@@ -197,33 +195,29 @@ class Simulation:
 
   def step(self) -> None:
     """Advance every world by `substeps` physics steps (one control step), then forward."""
-    with self._on_device():
-      if not self.cfg.use_graph:
-        self._launch_control_step()
-        return
-      if self._step_graph is None:
-        self._step_graph = self._run_then_capture(self._launch_control_step)
-      else:
-        wp.capture_launch(self._step_graph)
+    self._run_captured("step", self._launch_control_step)
 
   def forward(self) -> None:
     """Recompute positions, velocities-dependent quantities and sensors from qpos/qvel."""
+    self._run_captured("forward", lambda: mjw.forward(self.model, self.data))
+
+  def _run_captured(self, name: str, fn) -> None:
+    """Run fn through its captured graph (eagerly when sim.use_graph is off).
+
+    The first call runs fn eagerly, which is that call's real work and compiles every kernel, then
+    captures it; capture records without executing (on cuda and on Warp's cpu device alike), so the
+    state advances exactly once. Later calls replay the graph.
+    """
     with self._on_device():
       if not self.cfg.use_graph:
-        mjw.forward(self.model, self.data)
-        return
-      if self._forward_graph is None:
-        self._forward_graph = self._run_then_capture(lambda: mjw.forward(self.model, self.data))
+        fn()
+      elif name not in self._graphs:
+        fn()
+        with wp.ScopedCapture(device=self.wp_device) as capture:
+          fn()
+        self._graphs[name] = capture.graph
       else:
-        wp.capture_launch(self._forward_graph)
-
-  def _run_then_capture(self, fn) -> wp.Graph:
-    # The eager run is this call's real work and compiles every kernel; capture records without
-    # executing (on cuda and on Warp's cpu device alike), so state advances exactly once.
-    fn()
-    with wp.ScopedCapture(device=self.wp_device) as capture:
-      fn()
-    return capture.graph
+        wp.capture_launch(self._graphs[name])
 
   def set_const(self) -> None:
     """Propagate edits of masses, inertias or armature to the quantities MuJoCo derives from them."""
@@ -248,15 +242,9 @@ class Simulation:
       )
     self._reset_mask_t.zero_()
     self._reset_mask_t[env_ids] = True
-    with self._on_device():
-      # reset_data builds its kernels anew on every call (host-side codegen hashing, ~1 ms): the
-      # mask is a fixed array, so the call is captured once and replayed like the step.
-      if not self.cfg.use_graph:
-        mjw.reset_data(self.model, self.data, self._reset_mask)
-      elif self._reset_graph is None:
-        self._reset_graph = self._run_then_capture(lambda: mjw.reset_data(self.model, self.data, self._reset_mask))
-      else:
-        wp.capture_launch(self._reset_graph)
+    # reset_data builds its kernels anew on every call (host-side codegen hashing, ~1 ms): the mask
+    # is a fixed array, so the call is captured once and replayed like the step.
+    self._run_captured("reset", lambda: mjw.reset_data(self.model, self.data, self._reset_mask))
     self.qpos[env_ids] = qpos
     self.qvel[env_ids] = qvel
 

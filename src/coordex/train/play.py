@@ -27,15 +27,13 @@ def load_policy(env: ManagerBasedRlEnv, cfg: TaskCfg, checkpoint: Path, info: di
 def play(cfg: TaskCfg, checkpoint: Path, info: dict, steps: int, video: str | None = None, viewer: bool = False):
   env = ManagerBasedRlEnv(cfg)
   vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  from coordex.utils.render import WorldRenderer
+
   frames, renderer, handle = [], None, None
   if video:
-    from coordex.utils.render import WorldRenderer
-
     renderer = WorldRenderer(env)
   if viewer:
     import mujoco.viewer
-
-    from coordex.utils.render import WorldRenderer
 
     mirror = WorldRenderer(env)
     handle = mujoco.viewer.launch_passive(mirror.model, mirror.data)

@@ -77,6 +77,14 @@ class CoordexRunner(OnPolicyRunner):
     )
 
 
+def _save_for_resume(runner: CoordexRunner, run_dir: Path, ranks, reason: str) -> None:
+  """Checkpoint the iteration just finished (rank 0 only) and say how to continue."""
+  if ranks.is_main:
+    path = run_dir / f"model_{runner.current_learning_iteration}.pt"
+    runner.save(str(path))
+    print(f"{reason}: saved {path}; continue with resume={run_dir}", flush=True)
+
+
 def make_run_dir(cfg: TaskCfg, log_root: Path) -> Path:
   name = cfg.agent.experiment_name or cfg.task_name
   stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
@@ -126,15 +134,9 @@ def train(
     else:
       print(f"nothing to do: already at iteration {runner.current_learning_iteration} of {cfg.agent.max_iterations}")
   except TimeBudgetReached:
-    if ranks.is_main:
-      path = run_dir / f"model_{runner.current_learning_iteration}.pt"
-      runner.save(str(path))
-      print(f"time budget of {max_minutes} min spent: saved {path}; continue with resume={run_dir}", flush=True)
+    _save_for_resume(runner, run_dir, ranks, f"time budget of {max_minutes} min spent")
   except KeyboardInterrupt:
-    if ranks.is_main:
-      path = run_dir / f"model_{runner.current_learning_iteration}.pt"
-      runner.save(str(path))
-      print(f"\ninterrupted: saved {path}; continue with resume={run_dir}", flush=True)
+    _save_for_resume(runner, run_dir, ranks, "\ninterrupted")
     raise
   done = runner.current_learning_iteration + 1 - first_it if remaining > 0 else 0
   print(f"trained {done} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
