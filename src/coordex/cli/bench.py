@@ -61,6 +61,7 @@ def measure(cfg, steps: int, warmup: int) -> dict:
     "ms_per_physics_step": 1e3 * physics_time / steps,
     "ratio": physics_time / env_time,
     "sim_faults": env.sim_faults,
+    "managers_captured": env.managers_captured,
   }
 
 
@@ -103,11 +104,14 @@ def main(argv: list[str] | None = None) -> None:
     f"ls {s.ls_iterations} cone {s.cone} nconmax {s.nconmax} njmax {s.njmax}"
   )
   print(header)
-  print(f"{'nworld':>8} {'env steps/s':>12} {'physics steps/s':>16} {'env/physics':>12} {'ms/env step':>12}")
+  print(
+    f"{'nworld':>8} {'env steps/s':>12} {'physics steps/s':>16} {'env/physics':>12} {'ms/env step':>12} "
+    f"{'managers':>9}"
+  )
   for r in rows:
     print(
       f"{r['num_envs']:>8} {r['env_steps_per_s']:>12.0f} {r['physics_steps_per_s']:>16.0f} "
-      f"{r['ratio']:>12.2f} {r['ms_per_env_step']:>12.2f}"
+      f"{r['ratio']:>12.2f} {r['ms_per_env_step']:>12.2f} {'captured' if r['managers_captured'] else 'eager':>9}"
     )
   if opts["json"]:
     meta = {"task": opts["task"], "device": device, "card": card, "commit": _commit(), "sim": vars(s)}

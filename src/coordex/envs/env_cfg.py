@@ -40,6 +40,9 @@ class ManagerBasedRlEnvCfg:
   """cpu, cuda or cuda:N."""
   seed: int = 42
   """Seed of torch's generators for this env (events, noise, commands)."""
+  capture_managers: bool = True
+  """On cuda, replay the per-step manager work as CUDA graphs (see sim.tensor_graph for what terms
+  must then avoid). Off, or on the cpu, every term runs eagerly each step."""
 
   def __post_init__(self) -> None:
     if self.decimation < 1:

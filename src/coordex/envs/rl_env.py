@@ -21,11 +21,15 @@ from coordex.managers import (
 )
 from coordex.scene import Scene
 from coordex.sim import Simulation, resolve_device
+from coordex.sim.tensor_graph import TensorGraph
 
 
 class ManagerBasedRlEnv(gym.Env):
   """One step: action -> physics substeps (one graph launch) -> health check -> terminations ->
-  rewards -> reset of finished worlds -> commands -> interval events -> observations.
+  rewards -> reset of finished worlds -> interval events -> commands -> observations.
+
+  On cuda the manager work before the resets and after them runs as two captured CUDA graphs
+  (`cfg.capture_managers`), so a step costs a handful of launches plus the reset of finished worlds.
 
   Worlds whose state went non-finite or whose contact/constraint buffers overflowed are ended
   (counted under Sim/ in the logs, reward zeroed) and reset, so they never reach the learner.
@@ -66,6 +70,9 @@ class ManagerBasedRlEnv(gym.Env):
       self.sim.forward()
     self.observation_manager = ObservationManager(cfg.observations, self)
     self._all_ids = torch.arange(self.num_envs, device=self.device)
+    capture = cfg.capture_managers and cfg.sim.use_graph
+    self._score_graph = TensorGraph("score step", self._score_step_eager, self.device, capture)
+    self._observe_graph = TensorGraph("observe", self._observe_eager, self.device, capture)
     self.reset()
 
     obs_dims = self.observation_manager.group_dims
@@ -89,30 +96,49 @@ class ManagerBasedRlEnv(gym.Env):
     self.action_manager.process(action.to(self.device))
     self.action_manager.apply()
     self.sim.step()
-    self.state_cache.clear()
-    self.episode_length_buf += 1
     self.common_step_counter += 1
-
-    nonfinite, overflow = self.sim.faulty_worlds()
-    faulty = nonfinite | overflow
-    dones = self.termination_manager.compute() | faulty
-    self.time_outs = self.termination_manager.time_outs & ~faulty
-    self.reward = self.reward_manager.compute(self.step_dt, valid=~faulty)
-    self.metrics_manager.compute(valid=~faulty)
+    self.state_cache.clear()
+    done, nonfinite, overflow = self._score_step()
+    self.state_cache.clear()
 
     self.extras = {"log": {}}
-    reset_ids = dones.nonzero(as_tuple=False).squeeze(-1)
+    reset_ids = done.nonzero(as_tuple=False).squeeze(-1)
     if reset_ids.numel():
       self._count_faults(nonfinite, overflow)
       self._reset_idx(reset_ids)
-    # Commands move on only after rewards scored the step against the command the policy saw.
-    self.command_manager.step(self.step_dt)
     if self.event_manager.has("interval"):
       self.event_manager.apply("interval", dt=self.step_dt)
       self.state_cache.clear()
-    self.obs = self.observation_manager.compute()
+    self.obs = self._observe()
+    self.state_cache.clear()
     self.extras["time_outs"] = self.time_outs
-    return self.obs, self.reward, self.termination_manager.terminated | faulty, self.time_outs, self.extras
+    return self.obs, self.reward, self.terminated, self.time_outs, self.extras
+
+  def _score_step_eager(self) -> tuple[torch.Tensor, ...]:
+    """After physics: health check, terminations, rewards and metrics (captured as one graph on cuda)."""
+    self.episode_length_buf += 1
+    nonfinite, overflow = self.sim.faulty_worlds()
+    faulty = nonfinite | overflow
+    done = self.termination_manager.compute() | faulty
+    valid = ~faulty
+    terminated = self.termination_manager.terminated | faulty
+    time_outs = self.termination_manager.time_outs & valid
+    reward = self.reward_manager.compute(self.step_dt, valid=valid)
+    self.metrics_manager.compute(valid=valid)
+    return done, nonfinite, overflow, terminated, time_outs, reward
+
+  def _score_step(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    done, nonfinite, overflow, self.terminated, self.time_outs, self.reward = self._score_graph()
+    return done, nonfinite, overflow
+
+  def _observe_eager(self) -> dict[str, torch.Tensor]:
+    """After resets: advance the commands, then observe (captured as one graph on cuda)."""
+    # Commands move on only after rewards scored the step against the command the policy saw.
+    self.command_manager.step(self.step_dt)
+    return self.observation_manager.compute()
+
+  def _observe(self) -> dict[str, torch.Tensor]:
+    return self._observe_graph()
 
   # ------------------------------------------------------------------------------------------------
   def _reset_state(self, env_ids: torch.Tensor) -> None:
@@ -152,6 +178,11 @@ class ManagerBasedRlEnv(gym.Env):
     log["Sim/nonfinite_worlds"] = counts[0].float()
     log["Sim/overflow_worlds"] = counts[1].float()
     log["Sim/faults_total"] = self._fault_counts.sum().float()
+
+  @property
+  def managers_captured(self) -> bool:
+    """True once the per-step manager work replays as CUDA graphs."""
+    return self._score_graph.captured and self._observe_graph.captured
 
   @property
   def sim_faults(self) -> dict[str, int]:

@@ -51,10 +51,11 @@ class _History:
     self.fresh = torch.ones(num_envs, dtype=torch.bool, device=device)
 
   def push(self, frame: torch.Tensor) -> torch.Tensor:
-    self.buffer = torch.roll(self.buffer, shifts=-1, dims=1)
-    self.buffer[:, -1] = frame
-    self.buffer = torch.where(self.fresh[:, None, None], frame[:, None, :].expand_as(self.buffer), self.buffer)
-    self.fresh[:] = False
+    # In place throughout: a captured step replays writes into this same buffer.
+    rolled = torch.roll(self.buffer, shifts=-1, dims=1)
+    rolled[:, -1] = frame
+    self.buffer.copy_(torch.where(self.fresh[:, None, None], frame[:, None, :].expand_as(rolled), rolled))
+    self.fresh.fill_(False)
     return self.buffer.reshape(self.buffer.shape[0], -1)
 
 

@@ -52,9 +52,10 @@ class RewardManager:
     weighted = torch.stack(values, dim=1) * (self._weights * dt)
     if valid is not None:
       weighted = torch.where(valid[:, None], weighted, torch.zeros_like(weighted))
-    self.weighted = weighted
+    # In place: a captured step (sim.tensor_graph) must keep writing the buffers others read.
+    self.weighted.copy_(weighted)
     self.episode_sums += weighted
-    self.reward = weighted.sum(dim=1)
+    self.reward.copy_(weighted.sum(dim=1))
     return self.reward
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:

@@ -39,7 +39,7 @@ class TerminationManager:
           f"termination term {t.name!r} must return a bool tensor ({self._env.num_envs},), "
           f"got {value.dtype} {tuple(value.shape)}"
         )
-      self.term_values[t.name] = value
+      self.term_values[t.name].copy_(value)
       if t.cfg.time_out:
         self.time_outs |= value
       else:

@@ -107,8 +107,9 @@ class FeetAirTime:
     first_contact = contact & ~self.was_contact
     self.air += env.step_dt
     reward = torch.sum((self.air - threshold) * first_contact, dim=1)
-    self.air = torch.where(contact, torch.zeros_like(self.air), self.air)
-    self.was_contact = contact
+    # In place, so that a captured step keeps updating the timers it reads.
+    self.air.masked_fill_(contact, 0.0)
+    self.was_contact.copy_(contact)
     moving = torch.linalg.norm(env.command_manager.get(command)[:, :2], dim=1) > 0.1
     return reward * moving
 
