@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
+from coordex.sim.tensor_graph import TensorGraph
 
 DEVICE = os.environ.get("COORDEX_TEST_DEVICE", "cpu")
 pytestmark = pytest.mark.skipif(not DEVICE.startswith("cuda"), reason="CUDA graphs need COORDEX_TEST_DEVICE=cuda:N")
@@ -28,26 +29,63 @@ def make_env(capture: bool) -> ManagerBasedRlEnv:
   return ManagerBasedRlEnv(cfg)
 
 
-def _actions(steps: int, dim: int) -> list[torch.Tensor]:
+def _state_tensors(obj, seen=None) -> list[torch.Tensor]:
+  """Every device tensor reachable from obj's attributes: the state a step may write."""
+  seen = set() if seen is None else seen
+  # The graphs' own output buffers are what replays write and eager runs do not: not env state.
+  if id(obj) in seen or isinstance(obj, (str, bytes, int, float, bool, type(None), torch.device, TensorGraph)):
+    return []
+  seen.add(id(obj))
+  if isinstance(obj, torch.Tensor):
+    return [obj] if obj.is_cuda else []
+  if isinstance(obj, dict):
+    items = obj.values()
+  elif isinstance(obj, (list, tuple)):
+    items = obj
+  elif hasattr(obj, "__dict__") and type(obj).__module__.startswith(("coordex", "coordex_tasks")):
+    items = vars(obj).values()
+  else:
+    return []
+  return [t for item in items for t in _state_tensors(item, seen)]
+
+
+def test_captured_step_computes_what_the_eager_step_computes():
+  # Two runs of the same scoring and observing from the same state: once replayed from the graphs,
+  # once eagerly. (Comparing two whole rollouts would not work: GPU contact physics sums in an order
+  # that varies from run to run, and the worlds drift apart at float precision.)
+  env = make_env(capture=True)
   gen = torch.Generator().manual_seed(3)
-  return [0.5 * torch.randn(NUM_ENVS, dim, generator=gen).to(DEVICE) for _ in range(steps)]
+  for _ in range(30):  # long enough to capture, fall and reset; 0.5 s episodes are 30 steps
+    env.step((0.5 * torch.randn(NUM_ENVS, env.action_manager.action_dim, generator=gen)).to(DEVICE))
+  assert env.managers_captured
+  env.sim.step()
 
+  state = [t for t in _state_tensors(env) if t.data_ptr() not in {v.data_ptr() for v in _state_tensors(env.sim)}]
+  saved = [t.clone() for t in state]
+  rng = torch.cuda.get_rng_state(env.device)
 
-def test_captured_step_matches_eager_step_through_resets():
-  captured, eager = make_env(capture=True), make_env(capture=False)
-  actions = _actions(60, captured.action_manager.action_dim)
-  resets = 0
-  for i, action in enumerate(actions):
-    out_c = captured.step(action)
-    out_e = eager.step(action)
-    for group in out_c[0]:
-      torch.testing.assert_close(out_c[0][group], out_e[0][group], rtol=1e-5, atol=1e-5, msg=f"obs {group}, step {i}")
-    torch.testing.assert_close(out_c[1], out_e[1], rtol=1e-5, atol=1e-6, msg=f"reward, step {i}")
-    assert torch.equal(out_c[2], out_e[2]) and torch.equal(out_c[3], out_e[3]), f"dones differ at step {i}"
-    resets += int((out_c[2] | out_c[3]).sum())
-  assert captured._score_graph.captured and captured._observe_graph.captured
-  assert resets > NUM_ENVS, "the episodes were meant to end and reset during the test"
-  torch.testing.assert_close(captured.reward_manager.episode_sums, eager.reward_manager.episode_sums)
+  def run(score, observe):
+    env.state_cache.clear()
+    scored = score()
+    env.state_cache.clear()
+    return scored, observe(), [t.clone() for t in state]
+
+  replayed = run(env._score_graph, env._observe_graph)
+  for t, s in zip(state, saved):
+    t.copy_(s)
+  torch.cuda.set_rng_state(rng, env.device)
+  eager = run(env._score_step_eager, env._observe_eager)
+
+  for name, c, e in zip(("done", "nonfinite", "overflow", "terminated", "time_outs", "reward"), replayed[0], eager[0]):
+    torch.testing.assert_close(c, e, msg=f"{name} differs between the captured and the eager step")
+  assert replayed[1].keys() == eager[1].keys()
+  for group in eager[1]:
+    torch.testing.assert_close(replayed[1][group], eager[1][group], msg=f"observation group {group} differs")
+  changed = 0
+  for t, c, e, s in zip(state, replayed[2], eager[2], saved):
+    torch.testing.assert_close(c, e, msg=f"state tensor {tuple(t.shape)} written differently")
+    changed += not torch.equal(e, s)
+  assert changed >= 5, "the step was expected to update episode sums, timers, commands and histories"
 
 
 def test_results_of_a_captured_step_survive_the_next_step():

@@ -245,3 +245,10 @@ def test_string_fields_keep_the_text_as_typed(cfg):
 def test_reversed_clip_ranges_are_refused(cfg, text):
   with pytest.raises(ValueError, match="low > high"):
     apply_overrides(cfg, [text])
+
+
+def test_run_files_keep_one_override_per_key_and_no_machine_choice():
+  from coordex.train.overrides import task_overrides
+
+  kept = task_overrides(["device=cuda:0", "seed=1", "scene.num_envs=64", "seed=7", "device=cuda:1"])
+  assert kept == ["scene.num_envs=64", "seed=7"]

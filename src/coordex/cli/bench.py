@@ -1,8 +1,10 @@
 """coordex-bench task=NAME [num_envs=8,1024,...] [steps=200] [warmup=20] [json=out.json] [key=value ...]
 
 Env steps/s of the full environment (actions, physics, managers, resets, observations; zero
-actions, no policy) against raw physics of the same scene (the captured control-step graph alone),
-both counted in control steps x worlds per second; their ratio is the framework's overhead.
+actions, no policy) against the physics inside it (the time its captured control-step graph took
+within those same env steps), both counted in control steps x worlds per second; their ratio is the
+share of the env step that is physics, the rest being the framework's overhead. The graph replayed
+alone afterwards, from wherever the worlds ended up, is printed too ("physics alone").
 """
 
 from __future__ import annotations
@@ -28,6 +30,35 @@ def _sync(env) -> None:
   wp.synchronize()
 
 
+class _PhysicsClock:
+  """Time spent in `sim.step` while the env runs: the physics share of each env step, measured on
+  the very states the env visits (standing, falling, freshly reset), not on a replay of its own."""
+
+  def __init__(self, env):
+    self._step = env.sim.step
+    self._cuda = env.device.type == "cuda"
+    self.seconds = 0.0
+    self._events = []
+    env.sim.step = self
+
+  def __call__(self) -> None:
+    if self._cuda:
+      import torch
+
+      start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+      start.record()
+      self._step()
+      end.record()
+      self._events.append((start, end))
+    else:  # Warp's cpu kernels run in the calling thread: the wall clock is the physics time
+      start = time.perf_counter()
+      self._step()
+      self.seconds += time.perf_counter() - start
+
+  def total(self) -> float:
+    return self.seconds + sum(start.elapsed_time(end) for start, end in self._events) / 1e3
+
+
 def measure(cfg, steps: int, warmup: int) -> dict:
   import torch
 
@@ -38,11 +69,15 @@ def measure(cfg, steps: int, warmup: int) -> dict:
   for _ in range(warmup):
     env.step(action)
   _sync(env)
+  clock = _PhysicsClock(env)
   start = time.perf_counter()
   for _ in range(steps):
     env.step(action)
   _sync(env)
   env_time = time.perf_counter() - start
+  physics_in_env = clock.total()
+  env.sim.step = clock._step
+  # The graph replayed back to back, from wherever the worlds ended up (mostly lying down).
   for _ in range(warmup):
     env.sim.step()
   _sync(env)
@@ -55,11 +90,11 @@ def measure(cfg, steps: int, warmup: int) -> dict:
   return {
     "num_envs": n,
     "env_steps_per_s": n * steps / env_time,
-    "physics_steps_per_s": n * steps / physics_time,
-    "substeps_per_s": n * steps * cfg.decimation / physics_time,
+    "physics_steps_per_s": n * steps / physics_in_env,
+    "physics_alone_steps_per_s": n * steps / physics_time,
     "ms_per_env_step": 1e3 * env_time / steps,
-    "ms_per_physics_step": 1e3 * physics_time / steps,
-    "ratio": physics_time / env_time,
+    "ms_physics_per_env_step": 1e3 * physics_in_env / steps,
+    "ratio": physics_in_env / env_time,
     "sim_faults": env.sim_faults,
     "managers_captured": env.managers_captured,
   }
@@ -106,12 +141,13 @@ def main(argv: list[str] | None = None) -> None:
   print(header)
   print(
     f"{'nworld':>8} {'env steps/s':>12} {'physics steps/s':>16} {'env/physics':>12} {'ms/env step':>12} "
-    f"{'managers':>9}"
+    f"{'ms physics':>11} {'physics alone':>14} {'managers':>9}"
   )
   for r in rows:
     print(
       f"{r['num_envs']:>8} {r['env_steps_per_s']:>12.0f} {r['physics_steps_per_s']:>16.0f} "
-      f"{r['ratio']:>12.2f} {r['ms_per_env_step']:>12.2f} {'captured' if r['managers_captured'] else 'eager':>9}"
+      f"{r['ratio']:>12.2f} {r['ms_per_env_step']:>12.2f} {r['ms_physics_per_env_step']:>11.2f} "
+      f"{r['physics_alone_steps_per_s']:>14.0f} {'captured' if r['managers_captured'] else 'eager':>9}"
     )
   if opts["json"]:
     meta = {"task": opts["task"], "device": device, "card": card, "commit": _commit(), "sim": vars(s)}

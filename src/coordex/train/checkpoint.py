@@ -13,6 +13,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+from coordex.train.overrides import task_overrides
+
 RUN_FILE = "task.json"
 CONFIG_FILE = "config.json"
 
@@ -35,7 +37,7 @@ def to_jsonable(value: Any) -> Any:
 
 def write_run_files(run_dir: Path, task: str, overrides: list[str], cfg: Any, obs_dims: dict, action_dim: int) -> None:
   run_dir.mkdir(parents=True, exist_ok=True)
-  info = {"task": task, "overrides": list(overrides), "obs_dims": obs_dims, "action_dim": action_dim}
+  info = {"task": task, "overrides": task_overrides(overrides), "obs_dims": obs_dims, "action_dim": action_dim}
   (run_dir / RUN_FILE).write_text(json.dumps(info, indent=2))
   (run_dir / CONFIG_FILE).write_text(json.dumps(to_jsonable(cfg), indent=2))
 

@@ -45,6 +45,21 @@ def parse_value(raw: str) -> Any:
     return raw  # a bare word such as cuda:0 or a path
 
 
+MACHINE_KEYS = ("device",)
+"""Overrides that choose where a run happens rather than what it is; a run file does not keep them."""
+
+
+def task_overrides(assignments: list[str]) -> list[str]:
+  """The overrides that define a run, one per key (the last given wins), machine choices left out:
+  what a run file keeps so that the run can be rebuilt, resumed or played anywhere."""
+  by_key: dict[str, str] = {}
+  for text in assignments:
+    key = text.split("=", 1)[0].strip()
+    by_key.pop(key, None)
+    by_key[key] = text
+  return [text for key, text in by_key.items() if key not in MACHINE_KEYS]
+
+
 def apply_overrides(cfg: Any, assignments: list[str]) -> Any:
   """A copy of cfg with every `key=value` applied in order (cfg itself is left as it was)."""
   cfg = copy.deepcopy(cfg)

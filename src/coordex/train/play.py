@@ -20,7 +20,8 @@ def load_policy(env: ManagerBasedRlEnv, cfg: TaskCfg, checkpoint: Path, info: di
   vec_env = RslRlVecEnv(env)
   check_compatible(info, env.observation_manager.group_dims, vec_env.num_actions, cfg.task_name)
   runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=None, device=str(env.device))
-  runner.load(str(checkpoint), map_location=str(env.device))
+  # The actor alone: shipped policies leave out the optimizer state that only resuming needs.
+  runner.load(str(checkpoint), load_cfg={"actor": True}, map_location=str(env.device))
   return vec_env, runner.get_inference_policy(device=str(env.device))
 
 
