@@ -9,7 +9,7 @@ import numpy as np
 class WorldRenderer:
   """Copies one world's qpos from the batched simulation into an MjData and renders it."""
 
-  def __init__(self, env, world: int = 0, width: int = 640, height: int = 480, distance: float = 3.0):
+  def __init__(self, env, world: int = 0, width: int = 640, height: int = 480, distance: float = 2.2):
     self.env = env
     self.world = world
     self.model = env.scene.mj_model
@@ -25,7 +25,7 @@ class WorldRenderer:
       self.camera.lookat[:] = self.model.stat.center
     self.camera.distance = distance
     self.camera.azimuth = 135.0
-    self.camera.elevation = -20.0
+    self.camera.elevation = -12.0
 
   def sync(self) -> None:
     self.data.qpos[:] = self.env.sim.qpos[self.world].cpu().numpy()

@@ -1,0 +1,40 @@
+"""The policies shipped in assets/policies still do their job in today's framework on the cpu.
+
+A change to an observation term, an action scale, a joint order or the physics settings that the
+checkpoint was trained with shows up here as a robot that falls or stops following its command.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from coordex.cli.args import build_task_cfg, load_run
+from coordex.envs import ManagerBasedRlEnv
+from coordex.mdp import state
+from coordex.train.play import load_policy
+
+POLICIES = Path(__file__).resolve().parents[1] / "assets" / "policies"
+
+
+def test_shipped_g1_velocity_policy_walks_at_the_commanded_speed():
+  checkpoint, info = load_run("checkpoint", str(POLICIES / "g1_velocity"))
+  speed = 0.6
+  cfg = build_task_cfg(info["task"], info["overrides"] + [
+    "device=cpu", "scene.num_envs=4", "events.push_robot=None",
+    f"commands.base_velocity.lin_vel_x=[{speed},{speed}]", "commands.base_velocity.lin_vel_y=[0.0,0.0]",
+    "commands.base_velocity.ang_vel_z=[0.0,0.0]", "commands.base_velocity.rel_standing_envs=0.0",
+  ])
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  obs = vec_env.get_observations()
+  forward = []
+  with torch.inference_mode():
+    for step in range(150):  # 2.5 s at 60 Hz
+      obs, _, dones, _ = vec_env.step(policy(obs))
+      assert not dones.any(), f"a world fell or reset at step {step}"
+      if step >= 60:  # after the first second, from standing to walking
+        forward.append(state.root_lin_vel_b(env, "robot")[:, 0].clone())
+  mean_forward = torch.stack(forward).mean(dim=0)
+  assert torch.all((mean_forward - speed).abs() < 0.2), f"forward speed {mean_forward.tolist()} against {speed} m/s"

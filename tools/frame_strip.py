@@ -1,0 +1,36 @@
+"""Lay evenly spaced frames of a video side by side in one image (for docs).
+
+    python tools/frame_strip.py walk.mp4 docs/images/walk_strip.png [--frames 6] [--width 320]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import imageio.v2 as imageio
+import numpy as np
+from PIL import Image
+
+
+def main() -> None:
+  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser.add_argument("video")
+  parser.add_argument("out")
+  parser.add_argument("--frames", type=int, default=6)
+  parser.add_argument("--width", type=int, default=320, help="width of each frame in the strip [px]")
+  args = parser.parse_args()
+  frames = imageio.mimread(args.video, memtest=False)
+  if len(frames) < args.frames:
+    raise SystemExit(f"error: {args.video} has {len(frames)} frames, fewer than --frames {args.frames}")
+  picks = np.linspace(0, len(frames) - 1, args.frames).round().astype(int)
+  tiles = []
+  for i in picks:
+    image = Image.fromarray(frames[i])
+    height = round(image.height * args.width / image.width)
+    tiles.append(np.asarray(image.resize((args.width, height), Image.LANCZOS)))
+  Image.fromarray(np.concatenate(tiles, axis=1)).save(args.out, optimize=True)
+  print(f"frames {picks.tolist()} of {len(frames)} -> {args.out}")
+
+
+if __name__ == "__main__":
+  main()

@@ -1,0 +1,64 @@
+"""Turn rsl-rl's per-iteration report (a run's train.log) into a CSV learning curve.
+
+    python tools/learning_curve.py logs/g1_velocity/<run>/train.log out.csv [--every 10]
+
+Columns: iteration, total steps, steps/s, mean reward, mean episode length, iteration time, and
+every `Metrics/...` entry (e.g. base_velocity/error_vel_xy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import re
+
+_HEADER = re.compile(r"Learning iteration (\d+)/\d+")
+_FIELDS = {
+  "Total steps": "total_steps",
+  "Steps per second": "steps_per_s",
+  "Mean reward": "mean_reward",
+  "Mean episode length": "mean_episode_length",
+  "Iteration time": "iteration_s",
+}
+
+
+def parse(text: str) -> list[dict[str, float]]:
+  rows: list[dict[str, float]] = []
+  for line in text.splitlines():
+    header = _HEADER.search(line)
+    if header:
+      rows.append({"iteration": int(header.group(1))})
+      continue
+    if not rows or ":" not in line:
+      continue
+    key, value = (part.strip() for part in line.split(":", 1))
+    name = _FIELDS.get(key) or (key.removeprefix("Metrics/") if key.startswith("Metrics/") else None)
+    if name:
+      try:
+        rows[-1][name] = float(value.rstrip("s"))
+      except ValueError:
+        pass
+  return rows
+
+
+def main() -> None:
+  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser.add_argument("log")
+  parser.add_argument("out")
+  parser.add_argument("--every", type=int, default=10, help="keep every Nth iteration (and the last)")
+  args = parser.parse_args()
+  with open(args.log) as f:
+    rows = parse(f.read())
+  if not rows:
+    raise SystemExit(f"error: no 'Learning iteration' reports in {args.log}; give a coordex-train train.log")
+  kept = [r for i, r in enumerate(rows) if i % args.every == 0 or i == len(rows) - 1]
+  columns = list(dict.fromkeys(k for r in kept for k in r))
+  with open(args.out, "w", newline="") as f:
+    writer = csv.DictWriter(f, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(kept)
+  print(f"{len(kept)} of {len(rows)} iterations -> {args.out}")
+
+
+if __name__ == "__main__":
+  main()
