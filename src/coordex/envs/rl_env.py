@@ -169,7 +169,7 @@ class ManagerBasedRlEnv(gym.Env):
       log.update(manager.reset(env_ids))
     if hasattr(self, "observation_manager"):
       self.observation_manager.reset(env_ids)
-    self.episode_length_buf[env_ids] = 0
+    self.episode_length_buf.index_fill_(0, env_ids, 0)
 
   def _count_faults(self, nonfinite: torch.Tensor, overflow: torch.Tensor) -> None:
     counts = torch.stack([nonfinite.sum(), overflow.sum()])

@@ -84,8 +84,8 @@ class ActionManager:
       term.apply()
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, float]:
-    self.action[env_ids] = 0.0
-    self.prev_action[env_ids] = 0.0
+    self.action.index_fill_(0, env_ids, 0.0)
+    self.prev_action.index_fill_(0, env_ids, 0.0)
     for term in self.terms.values():
       term.reset(env_ids)
     return {}

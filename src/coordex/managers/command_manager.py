@@ -60,9 +60,8 @@ class CommandTerm(abc.ABC):
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     log = {name: value[env_ids].mean() for name, value in self.metrics.items()}
     for value in self.metrics.values():
-      value[env_ids] = 0.0
-    mask = torch.zeros_like(self.time_left, dtype=torch.bool)
-    mask[env_ids] = True
+      value.index_fill_(0, env_ids, 0.0)
+    mask = torch.zeros_like(self.time_left, dtype=torch.bool).index_fill_(0, env_ids, True)
     self._resample_timer(mask)
     self.resample(mask)
     return log

@@ -34,7 +34,7 @@ class MetricsManager:
     steps = self.steps[env_ids].clamp(min=1)
     log = {f"Metrics/{t.name}": (self.sums[t.name][env_ids] / steps).mean() for t in self.terms}
     for t in self.terms:
-      self.sums[t.name][env_ids] = 0.0
+      self.sums[t.name].index_fill_(0, env_ids, 0.0)
       t.reset(env_ids)
-    self.steps[env_ids] = 0
+    self.steps.index_fill_(0, env_ids, 0.0)
     return log

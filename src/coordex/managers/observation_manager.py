@@ -124,7 +124,7 @@ class ObservationManager:
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, float]:
     for history in self._histories.values():
-      history.fresh[env_ids] = True
+      history.fresh.index_fill_(0, env_ids, True)
     for terms in self.groups.values():
       for t in terms:
         t.reset(env_ids)

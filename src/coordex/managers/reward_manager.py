@@ -61,7 +61,7 @@ class RewardManager:
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     means = self.episode_sums[env_ids].mean(dim=0) / self._env.max_episode_length_s
     log = {f"Episode_Reward/{t.name}": means[i] for i, t in enumerate(self.terms)}
-    self.episode_sums[env_ids] = 0.0
+    self.episode_sums.index_fill_(0, env_ids, 0.0)
     for t in self.terms:
       t.reset(env_ids)
     return log

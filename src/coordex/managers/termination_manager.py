@@ -49,7 +49,11 @@ class TerminationManager:
     return self.terminated | self.time_outs
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
-    log = {f"Episode_Termination/{t.name}": self.term_values[t.name][env_ids].float().mean() for t in self.terms}
+    if not self.terms:
+      return {}
+    ended = torch.stack([self.term_values[t.name] for t in self.terms], dim=1)[env_ids]
+    shares = ended.float().mean(dim=0)
+    log = {f"Episode_Termination/{t.name}": shares[i] for i, t in enumerate(self.terms)}
     for t in self.terms:
       t.reset(env_ids)
     return log

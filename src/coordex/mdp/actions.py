@@ -54,7 +54,7 @@ class JointPositionAction(ActionTerm):
     self.env.sim.ctrl[:, self.ctrl_index] = self.target
 
   def reset(self, env_ids: torch.Tensor) -> None:
-    self.raw_action[env_ids] = 0.0
+    self.raw_action.index_fill_(0, env_ids, 0.0)
 
 
 @dataclass

@@ -31,7 +31,7 @@ class UniformVelocityCommand(CommandTerm):
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     log = super().reset(env_ids)
-    self._steps[env_ids] = 0.0
+    self._steps.index_fill_(0, env_ids, 0.0)
     return log
 
   @property

@@ -5,23 +5,32 @@ Model-field events need the field listed in sim.per_world_fields, so each world 
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
-import roma
 import torch
 
-from coordex.utils.math import quat_mul, to_wxyz
+from coordex.utils.math import euler_xyz_to_quat, quat_mul
 
 _POSE_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-def _uniform(ranges: dict[str, tuple[float, float]], keys: tuple[str, ...], n: int, device) -> torch.Tensor:
-  unknown = set(ranges) - set(keys)
+@functools.lru_cache(maxsize=256)
+def _bounds(ranges: tuple[tuple[str, tuple[float, float]], ...], keys: tuple[str, ...], device) -> tuple[torch.Tensor, ...]:
+  # Built once per (ranges, device): a tensor made from Python numbers is a host-to-device copy,
+  # which would cost a sync on every reset and cannot be captured in a CUDA graph.
+  unknown = {k for k, _ in ranges} - set(keys)
   if unknown:
     raise ValueError(f"unknown range keys {sorted(unknown)}; valid keys: {list(keys)}")
-  low = torch.tensor([ranges.get(k, (0.0, 0.0))[0] for k in keys], device=device)
-  high = torch.tensor([ranges.get(k, (0.0, 0.0))[1] for k in keys], device=device)
-  return low + torch.rand(n, len(keys), device=device) * (high - low)
+  given = dict(ranges)
+  low = torch.tensor([float(given.get(k, (0.0, 0.0))[0]) for k in keys], device=device)
+  high = torch.tensor([float(given.get(k, (0.0, 0.0))[1]) for k in keys], device=device)
+  return low, high - low
+
+
+def _uniform(ranges: dict[str, tuple[float, float]], keys: tuple[str, ...], n: int, device) -> torch.Tensor:
+  low, span = _bounds(tuple((k, tuple(v)) for k, v in ranges.items()), keys, torch.device(device))
+  return low + torch.rand(n, len(keys), device=device) * span
 
 
 def _sample(value_range: tuple[float, float], shape: tuple[int, ...], device) -> torch.Tensor:
@@ -44,7 +53,7 @@ def reset_root_state_uniform(
   pose = _uniform(pose_range, _POSE_KEYS, n, env.device)
   a, v = ent.root_qpos_adr, ent.root_dof_adr
   env.sim.qpos[env_ids, a : a + 3] = ent.default_root_pose[:3] + pose[:, :3]
-  delta = to_wxyz(roma.euler_to_unitquat("XYZ", pose[:, 3:]))
+  delta = euler_xyz_to_quat(pose[:, 3:])
   env.sim.qpos[env_ids, a + 3 : a + 7] = quat_mul(ent.default_root_pose[3:].expand(n, 4), delta)
   if velocity_range:
     vel = _uniform(velocity_range, _POSE_KEYS, n, env.device)

@@ -114,5 +114,5 @@ class FeetAirTime:
     return reward * moving
 
   def reset(self, env_ids: torch.Tensor) -> None:
-    self.air[env_ids] = 0.0
-    self.was_contact[env_ids] = True
+    self.air.index_fill_(0, env_ids, 0.0)
+    self.was_contact.index_fill_(0, env_ids, True)

@@ -207,9 +207,12 @@ class Simulation:
     The first call runs fn eagerly, which is that call's real work and compiles every kernel, then
     captures it; capture records without executing (on cuda and on Warp's cpu device alike), so the
     state advances exactly once. Later calls replay the graph.
+
+    Inside a CUDA graph that torch is capturing (a captured env reset, sim.tensor_graph), a graph
+    cannot be launched: fn's kernels are then recorded straight into the enclosing graph.
     """
     with self._on_device():
-      if not self.cfg.use_graph:
+      if not self.cfg.use_graph or (self._stream is not None and torch.cuda.is_current_stream_capturing()):
         fn()
       elif name not in self._graphs:
         fn()
@@ -241,12 +244,12 @@ class Simulation:
         f"got {tuple(qpos.shape)} and {tuple(qvel.shape)}"
       )
     self._reset_mask_t.zero_()
-    self._reset_mask_t[env_ids] = True
+    self._reset_mask_t.index_fill_(0, env_ids, True)
     # reset_data builds its kernels anew on every call (host-side codegen hashing, ~1 ms): the mask
     # is a fixed array, so the call is captured once and replayed like the step.
     self._run_captured("reset", lambda: mjw.reset_data(self.model, self.data, self._reset_mask))
-    self.qpos[env_ids] = qpos
-    self.qvel[env_ids] = qvel
+    self.qpos.index_copy_(0, env_ids, qpos)
+    self.qvel.index_copy_(0, env_ids, qvel)
 
   def faulty_worlds(self) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-world masks (non-finite state, contact/constraint buffer overflow)."""

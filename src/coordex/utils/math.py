@@ -1,6 +1,8 @@
 """Rotation helpers in MuJoCo's (w, x, y, z) quaternion convention, delegating the math to roma.
 
 roma uses (x, y, z, w); these wrappers only reorder so call sites read like the MuJoCo state they use.
+One conversion is written out by hand (euler_xyz_to_quat): it runs on every reset, and roma's
+general Euler path issues about 100 small tensor ops where the closed form needs 15.
 """
 
 from __future__ import annotations
@@ -24,3 +26,16 @@ def quat_apply_inverse(q_wxyz: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
 
 def quat_mul(a_wxyz: torch.Tensor, b_wxyz: torch.Tensor) -> torch.Tensor:
   return to_wxyz(roma.quat_product(to_xyzw(a_wxyz), to_xyzw(b_wxyz)))
+
+
+def euler_xyz_to_quat(angles: torch.Tensor) -> torch.Tensor:
+  """Intrinsic x-y-z Euler angles (roll, pitch, yaw), shape (..., 3), to unit quaternions (w, x, y, z).
+
+  The same rotation as roma.euler_to_unitquat("XYZ", angles), in closed form: qx(roll) qy(pitch) qz(yaw).
+  """
+  c, s = torch.cos(0.5 * angles), torch.sin(0.5 * angles)
+  cr, cp, cy = c.unbind(-1)
+  sr, sp, sy = s.unbind(-1)
+  # qx(roll) qy(pitch) = (cr cp, sr cp, cr sp, sr sp), then times qz(yaw) = (cy, 0, 0, sy)
+  w, x, y, z = cr * cp, sr * cp, cr * sp, sr * sp
+  return torch.stack((w * cy - z * sy, x * cy + y * sy, y * cy - x * sy, w * sy + z * cy), dim=-1)
