@@ -24,7 +24,7 @@ def make_env(capture: bool) -> ManagerBasedRlEnv:
   cfg.scene.num_envs = NUM_ENVS
   cfg.device = DEVICE
   cfg.capture_managers = capture
-  # Short episodes, so that resets (eager, between the two graphs) happen inside the test.
+  # Short episodes (30 steps), so that episodes end and worlds reset inside the tests.
   cfg.episode_length_s = 0.5
   return ManagerBasedRlEnv(cfg)
 
@@ -111,3 +111,38 @@ def test_nan_in_one_world_is_caught_inside_the_captured_step():
   assert all(torch.isfinite(group).all() for group in obs.values())
   assert torch.isfinite(env.sim.qvel).all()
   assert extras["log"]["Sim/nonfinite_worlds"] == 1.0
+
+
+def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count():
+  env = make_env(capture=True)
+  zeros = torch.zeros(NUM_ENVS, env.action_manager.action_dim, device=DEVICE)
+  for _ in range(10):
+    env.step(zeros)
+  first = torch.tensor([2, 5, 11], device=DEVICE)
+  for _ in range(3):  # two eager warm-ups, then the capture
+    env._reset_finished(first)
+  assert env._reset_graphs[3][2].captured
+  for _ in range(5):  # let the episodes run on, so that the reset has sums and timers to clear
+    env.step(zeros)
+
+  others = torch.tensor([1, 7, 40], device=DEVICE)  # same count, so the same graph, new ids
+  graph_inputs = {ids.data_ptr() for ids, _, _ in env._reset_graphs.values()}
+  # Manager buffers and the simulation's views (qpos, qvel, ctrl, ...), not the graphs' id inputs.
+  state = [t for t in _state_tensors(env) if t.data_ptr() not in graph_inputs]
+  saved = [t.clone() for t in state]
+  rng = torch.cuda.get_rng_state(env.device)
+  replayed_log = env._reset_finished(others)
+  replayed = [t.clone() for t in state]
+  for t, s in zip(state, saved):
+    t.copy_(s)
+  torch.cuda.set_rng_state(rng, env.device)
+  eager_log = env._reset_idx(others)
+
+  assert replayed_log.keys() == eager_log.keys() and any(k.startswith("Episode_Reward/") for k in eager_log)
+  for key in eager_log:
+    torch.testing.assert_close(replayed_log[key], eager_log[key].float(), msg=f"log {key}")
+  for t, c in zip(state, replayed):
+    torch.testing.assert_close(c, t, msg=f"state tensor {tuple(t.shape)} reset differently")
+  untouched = [i for i in range(NUM_ENVS) if i not in others.tolist()]
+  torch.testing.assert_close(env.sim.qpos[untouched], saved[[id(t) for t in state].index(id(env.sim.qpos))][untouched])
+  assert env.episode_length_buf[others].eq(0).all() and env.episode_length_buf[untouched].gt(0).all()

@@ -24,12 +24,17 @@ from coordex.sim import Simulation, resolve_device
 from coordex.sim.tensor_graph import TensorGraph
 
 
+MAX_CAPTURED_RESET_SIZE = 128
+"""Resets of more worlds at once (the first falls of a fresh policy) run eagerly."""
+
+
 class ManagerBasedRlEnv(gym.Env):
   """One step: action -> physics substeps (one graph launch) -> health check -> terminations ->
   rewards -> reset of finished worlds -> interval events -> commands -> observations.
 
   On cuda the manager work before the resets and after them runs as two captured CUDA graphs
-  (`cfg.capture_managers`), so a step costs a handful of launches plus the reset of finished worlds.
+  (`cfg.capture_managers`), and the reset of the finished worlds as a third, one per number of
+  worlds reset; so a step costs a handful of launches and one host sync (which worlds ended).
 
   Worlds whose state went non-finite or whose contact/constraint buffers overflowed are ended
   (counted under Sim/ in the logs, reward zeroed) and reset, so they never reach the learner.
@@ -73,6 +78,9 @@ class ManagerBasedRlEnv(gym.Env):
     capture = cfg.capture_managers and cfg.sim.use_graph
     self._score_graph = TensorGraph("score step", self._score_step_eager, self.device, capture)
     self._observe_graph = TensorGraph("observe", self._observe_eager, self.device, capture)
+    # Curriculum terms may read Python state (step counters) that a replayed graph would freeze.
+    self._capture_resets = capture and self.device.type == "cuda" and not self.curriculum_manager.terms
+    self._reset_graphs: dict[int, tuple[torch.Tensor, list[str], TensorGraph]] = {}
     self.reset()
 
     obs_dims = self.observation_manager.group_dims
@@ -88,7 +96,7 @@ class ManagerBasedRlEnv(gym.Env):
     if seed is not None:
       torch.manual_seed(seed)
       self.event_manager.seed(seed)
-    self._reset_idx(self._all_ids)
+    self.extras.setdefault("log", {}).update(self._reset_idx(self._all_ids))
     self.obs = self.observation_manager.compute()
     return self.obs, self.extras
 
@@ -105,7 +113,7 @@ class ManagerBasedRlEnv(gym.Env):
     reset_ids = done.nonzero(as_tuple=False).squeeze(-1)
     if reset_ids.numel():
       self._count_faults(nonfinite, overflow)
-      self._reset_idx(reset_ids)
+      self.extras["log"].update(self._reset_finished(reset_ids))
     if self.event_manager.has("interval"):
       self.event_manager.apply("interval", dt=self.step_dt)
       self.state_cache.clear()
@@ -153,10 +161,39 @@ class ManagerBasedRlEnv(gym.Env):
       self.sim.forward()
     self.state_cache.clear()
 
-  def _reset_idx(self, env_ids: torch.Tensor) -> None:
+  def _reset_finished(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Reset the worlds whose episodes ended; on cuda through a graph captured for that many worlds.
+
+    The ended worlds are a different subset every step, but how many there are takes few values
+    (a handful per step once the policy walks), so each count gets its own captured reset, with
+    the ids as the graph's input: a reset then costs one launch instead of about 120.
+    """
+    k = env_ids.numel()
+    if not self._capture_resets or k > MAX_CAPTURED_RESET_SIZE:
+      return self._reset_idx(env_ids)
+    if k not in self._reset_graphs:
+      ids = torch.zeros(k, dtype=torch.long, device=self.device)
+      keys: list[str] = []
+
+      def reset_and_log(ids=ids, keys=keys) -> torch.Tensor:
+        log = self._reset_idx(ids)
+        keys[:] = list(log)
+        # One stacked output: a graph's outputs are cloned per replay, one tensor is one launch.
+        return torch.stack([v.reshape(()).float() for v in log.values()]) if log else ids.new_zeros(0).float()
+
+      self._reset_graphs[k] = (ids, keys, TensorGraph(f"reset of {k} worlds", reset_and_log, self.device))
+    ids, keys, graph = self._reset_graphs[k]
+    ids.copy_(env_ids)
+    values = graph()
+    if graph.failed:
+      self._capture_resets = False
+    return dict(zip(keys, values.unbind()))
+
+  def _reset_idx(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Reset the worlds env_ids; returns the episode logs of the episodes that ended there."""
     self.curriculum_manager.compute(env_ids)
     self._reset_state(env_ids)
-    log = self.extras.setdefault("log", {})
+    log: dict[str, torch.Tensor] = {}
     for manager in (
       self.action_manager,
       self.reward_manager,
@@ -170,6 +207,7 @@ class ManagerBasedRlEnv(gym.Env):
     if hasattr(self, "observation_manager"):
       self.observation_manager.reset(env_ids)
     self.episode_length_buf.index_fill_(0, env_ids, 0)
+    return log
 
   def _count_faults(self, nonfinite: torch.Tensor, overflow: torch.Tensor) -> None:
     counts = torch.stack([nonfinite.sum(), overflow.sum()])

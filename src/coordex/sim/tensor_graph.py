@@ -51,10 +51,16 @@ class TensorGraph:
     self._calls = 0
     self._graph: torch.cuda.CUDAGraph | None = None
     self._outputs: Any = None
+    self._failed = False
 
   @property
   def captured(self) -> bool:
     return self._graph is not None
+
+  @property
+  def failed(self) -> bool:
+    """True once a capture failed and the function runs eagerly for good."""
+    return self._failed
 
   def __call__(self) -> Any:
     if self._graph is not None:
@@ -69,9 +75,9 @@ class TensorGraph:
       # replay stays ordered with the physics before and after it.
       with torch.cuda.graph(graph, stream=torch.cuda.current_stream()):
         outputs = self._fn()
-    except RuntimeError as err:
+    except Exception as err:  # noqa: BLE001 - whatever broke the capture, the eager call still works
       log.warning("%s: CUDA graph capture failed, running eagerly from now on (%s)", self.name, err)
-      self._enabled = False
+      self._enabled, self._failed = False, True
       return self._fn()
     self._graph, self._outputs = graph, outputs
     # Capture records without executing: this call's work is the first replay.
