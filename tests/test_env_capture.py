@@ -119,7 +119,7 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count()
   for _ in range(10):
     env.step(zeros)
   first = torch.tensor([2, 5, 11], device=DEVICE)
-  for _ in range(3):  # two eager warm-ups, then the capture
+  for _ in range(2):  # one eager run, then the capture
     env._reset_finished(first)
   assert env._reset_graphs[3][2].captured
   for _ in range(5):  # let the episodes run on, so that the reset has sums and timers to clear

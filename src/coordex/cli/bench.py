@@ -97,6 +97,7 @@ def measure(cfg, steps: int, warmup: int) -> dict:
     "ratio": physics_in_env / env_time,
     "sim_faults": env.sim_faults,
     "managers_captured": env.managers_captured,
+    "resets": dict(env.reset_counts),
   }
 
 

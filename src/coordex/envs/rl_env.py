@@ -81,6 +81,8 @@ class ManagerBasedRlEnv(gym.Env):
     # Curriculum terms may read Python state (step counters) that a replayed graph would freeze.
     self._capture_resets = capture and self.device.type == "cuda" and not self.curriculum_manager.terms
     self._reset_graphs: dict[int, tuple[torch.Tensor, list[str], TensorGraph]] = {}
+    self.reset_counts = {"replayed": 0, "eager": 0}
+    """How the steps' resets of finished worlds ran: replayed from a captured graph, or eagerly."""
     self.reset()
 
     obs_dims = self.observation_manager.group_dims
@@ -170,6 +172,7 @@ class ManagerBasedRlEnv(gym.Env):
     """
     k = env_ids.numel()
     if not self._capture_resets or k > MAX_CAPTURED_RESET_SIZE:
+      self.reset_counts["eager"] += 1
       return self._reset_idx(env_ids)
     if k not in self._reset_graphs:
       ids = torch.zeros(k, dtype=torch.long, device=self.device)
@@ -181,9 +184,12 @@ class ManagerBasedRlEnv(gym.Env):
         # One stacked output: a graph's outputs are cloned per replay, one tensor is one launch.
         return torch.stack([v.reshape(()).float() for v in log.values()]) if log else ids.new_zeros(0).float()
 
-      self._reset_graphs[k] = (ids, keys, TensorGraph(f"reset of {k} worlds", reset_and_log, self.device))
+      # One eager run first (its own real work), the capture on the second reset of this many worlds.
+      graph = TensorGraph(f"reset of {k} worlds", reset_and_log, self.device, warmup=1)
+      self._reset_graphs[k] = (ids, keys, graph)
     ids, keys, graph = self._reset_graphs[k]
     ids.copy_(env_ids)
+    self.reset_counts["replayed" if graph.captured else "eager"] += 1
     values = graph()
     if graph.failed:
       self._capture_resets = False
