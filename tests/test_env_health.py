@@ -53,3 +53,14 @@ def test_healthy_worlds_are_unaffected_by_a_neighbour_blowing_up():
   # Cartpole episodes are long enough that no healthy world resets in these few steps.
   assert torch.equal(env.sim.qpos[healthy], twin.sim.qpos[healthy])
   assert torch.equal(env.sim.qvel[healthy], twin.sim.qvel[healthy])
+
+
+def test_a_steps_results_are_its_own_after_the_next_step():
+  env = make_env()
+  zeros = torch.zeros(env.num_envs, env.action_manager.action_dim)
+  obs, reward, terminated, time_outs, _ = env.step(zeros)
+  kept = [obs["actor"].clone(), reward.clone(), terminated.clone(), time_outs.clone()]
+  env.step(zeros)
+  env.step(zeros)
+  for before, now in zip(kept, [obs["actor"], reward, terminated, time_outs]):
+    assert torch.equal(before, now), "a later step overwrote a tensor an earlier step returned"

@@ -76,6 +76,19 @@ def test_reset_of_a_subset_leaves_other_worlds_bit_identical():
   assert not torch.equal(reset_sim.qpos[ids], twin_sim.qpos[ids])
 
 
+def test_reset_takes_ids_of_any_integer_type_and_states_of_any_float_type():
+  scene, sim = make_sim()
+  slide(sim, [0.5, 1.0, 1.5, 2.0])
+  for _ in range(5):
+    sim.step()
+  before = sim.qpos.clone()
+  ids = torch.tensor([3], dtype=torch.int32)  # on the cpu, whatever the sim's device
+  qpos = scene.default_qpos[None].double().cpu()
+  sim.reset(ids, qpos, torch.zeros(1, sim.qvel.shape[1], dtype=torch.float64))
+  assert torch.equal(sim.qpos[3], scene.default_qpos.to(sim.qpos))
+  assert torch.equal(sim.qpos[:3], before[:3])
+
+
 def test_per_world_friction_changes_only_that_world():
   scene, sim = make_sim(per_world_fields=("geom_friction",))
   _, baseline = make_sim(per_world_fields=("geom_friction",))

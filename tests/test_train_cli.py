@@ -56,6 +56,9 @@ def test_train_reports_bad_input_clearly(tmp_path: Path):
     train_cli.main([f"resume={tmp_path / 'missing'}"])
   with pytest.raises(SystemExit, match="expected true or false"):
     train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "onnx=yes", "agent.max_iterations=1", *FAST])
+  shipped = Path(__file__).resolve().parents[1] / "assets" / "policies" / "g1_velocity"
+  with pytest.raises(SystemExit, match="no optimizer state"):
+    train_cli.main([f"resume={shipped}"])
 
 
 def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from coordex.cli.args import build_task_cfg, flag, load_run, split_args
 from coordex.envs.registry import list_tasks
+from coordex.train.checkpoint import require_training_state
 
 USAGE = __doc__
 
@@ -28,7 +29,11 @@ def main(argv: list[str] | None = None) -> None:
   resume = Path(opts["resume"]) if opts["resume"] else None
   task = opts["task"]
   if resume is not None:
-    _, info = load_run("resume", opts["resume"])
+    checkpoint, info = load_run("resume", opts["resume"])
+    try:
+      require_training_state(checkpoint)
+    except ValueError as err:
+      raise SystemExit(f"error: {err}") from None
     if task and task != info["task"]:
       raise SystemExit(f"error: resume={resume} is a {info['task']!r} run, not {task!r}")
     task = info["task"]

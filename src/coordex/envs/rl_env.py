@@ -75,11 +75,13 @@ class ManagerBasedRlEnv(gym.Env):
       self.sim.forward()
     self.observation_manager = ObservationManager(cfg.observations, self)
     self._all_ids = torch.arange(self.num_envs, device=self.device)
-    capture = cfg.capture_managers and cfg.sim.use_graph
+    # Curriculum terms change Python-side settings (ranges, weights) that a replayed graph would freeze.
+    capture = cfg.capture_managers and cfg.sim.use_graph and not self.curriculum_manager.terms
     self._score_graph = TensorGraph("score step", self._score_step_eager, self.device, capture)
     self._observe_graph = TensorGraph("observe", self._observe_eager, self.device, capture)
-    # Curriculum terms may read Python state (step counters) that a replayed graph would freeze.
-    self._capture_resets = capture and self.device.type == "cuda" and not self.curriculum_manager.terms
+    # The forward after a reset runs solver loops as conditional graph nodes, which cannot be recorded
+    # into a torch capture: such tasks keep their resets eager.
+    self._capture_resets = capture and self.device.type == "cuda" and not cfg.sim.forward_on_reset
     self._reset_graphs: dict[int, tuple[torch.Tensor, list[str], TensorGraph]] = {}
     self.reset_counts = {"replayed": 0, "eager": 0}
     """How the steps' resets of finished worlds ran: replayed from a captured graph, or eagerly."""
@@ -126,6 +128,8 @@ class ManagerBasedRlEnv(gym.Env):
 
   def _score_step_eager(self) -> tuple[torch.Tensor, ...]:
     """After physics: health check, terminations, rewards and metrics (captured as one graph on cuda)."""
+    # A capture that failed half-way leaves never-computed tensors in the cache: start from none.
+    self.state_cache.clear()
     self.episode_length_buf += 1
     nonfinite, overflow = self.sim.faulty_worlds()
     faulty = nonfinite | overflow
@@ -143,6 +147,7 @@ class ManagerBasedRlEnv(gym.Env):
 
   def _observe_eager(self) -> dict[str, torch.Tensor]:
     """After resets: advance the commands, then observe (captured as one graph on cuda)."""
+    self.state_cache.clear()
     # Commands move on only after rewards scored the step against the command the policy saw.
     self.command_manager.step(self.step_dt)
     return self.observation_manager.compute()
@@ -189,14 +194,15 @@ class ManagerBasedRlEnv(gym.Env):
       self._reset_graphs[k] = (ids, keys, graph)
     ids, keys, graph = self._reset_graphs[k]
     ids.copy_(env_ids)
-    self.reset_counts["replayed" if graph.captured else "eager"] += 1
     values = graph()
+    self.reset_counts["replayed" if graph.captured else "eager"] += 1
     if graph.failed:
       self._capture_resets = False
     return dict(zip(keys, values.unbind()))
 
   def _reset_idx(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     """Reset the worlds env_ids; returns the episode logs of the episodes that ended there."""
+    self.state_cache.clear()
     self.curriculum_manager.compute(env_ids)
     self._reset_state(env_ids)
     log: dict[str, torch.Tensor] = {}

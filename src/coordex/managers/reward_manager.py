@@ -55,8 +55,9 @@ class RewardManager:
     # In place: a captured step (sim.tensor_graph) must keep writing the buffers others read.
     self.weighted.copy_(weighted)
     self.episode_sums += weighted
-    self.reward.copy_(weighted.sum(dim=1))
-    return self.reward
+    reward = weighted.sum(dim=1)
+    self.reward.copy_(reward)
+    return reward  # a fresh tensor, so that a caller may keep it past the next step
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     means = self.episode_sums[env_ids].mean(dim=0) / self._env.max_episode_length_s

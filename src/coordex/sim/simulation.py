@@ -209,7 +209,9 @@ class Simulation:
     state advances exactly once. Later calls replay the graph.
 
     Inside a CUDA graph that torch is capturing (a captured env reset, sim.tensor_graph), a graph
-    cannot be launched: fn's kernels are then recorded straight into the enclosing graph.
+    cannot be launched: fn's kernels are then recorded straight into the enclosing graph. That works
+    for reset_data, whose kernels are plain launches; forward and step run solver loops as
+    conditional graph nodes and cannot be recorded that way.
     """
     with self._on_device():
       if not self.cfg.use_graph or (self._stream is not None and torch.cuda.is_current_stream_capturing()):
@@ -237,6 +239,8 @@ class Simulation:
     """
     if env_ids.numel() == 0:
       return
+    env_ids = env_ids.to(device=self.qpos.device, dtype=torch.long)
+    qpos, qvel = qpos.to(self.qpos), qvel.to(self.qvel)
     n = env_ids.numel()
     if qpos.shape != (n, self.qpos.shape[1]) or qvel.shape != (n, self.qvel.shape[1]):
       raise ValueError(

@@ -71,3 +71,15 @@ def check_compatible(info: dict[str, Any], obs_dims: dict[str, int], action_dim:
       f"checkpoint sizes (obs {info['obs_dims']}, actions {info['action_dim']}) do not match this env "
       f"(obs {obs_dims}, actions {action_dim}); rebuild it with the checkpoint's own overrides {info['overrides']}"
     )
+
+
+def require_training_state(checkpoint: Path) -> None:
+  """Refuse to resume from a checkpoint without optimizer state (the shipped, play-only policies)."""
+  import torch
+
+  saved = torch.load(str(checkpoint), map_location="cpu", weights_only=False)
+  if "optimizer_state_dict" not in saved:
+    raise ValueError(
+      f"{checkpoint} holds no optimizer state (a shipped policy, for coordex-play and coordex-eval): "
+      "resume from a checkpoint that coordex-train wrote, or start a new run"
+    )

@@ -16,7 +16,13 @@ from rsl_rl.runners import OnPolicyRunner
 from coordex.envs.registry import TaskCfg
 from coordex.envs.rl_env import ManagerBasedRlEnv
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
-from coordex.train.checkpoint import check_compatible, latest_checkpoint, read_run_info, write_run_files
+from coordex.train.checkpoint import (
+  check_compatible,
+  latest_checkpoint,
+  read_run_info,
+  require_training_state,
+  write_run_files,
+)
 from coordex.train.distributed import rank_info
 
 
@@ -92,6 +98,7 @@ def make_run_dir(cfg: TaskCfg, log_root: Path) -> Path:
   return log_root / name / f"{stamp}{suffix}"
 
 
+
 def train(
   cfg: TaskCfg,
   overrides: list[str],
@@ -121,6 +128,7 @@ def train(
   max_seconds = 60.0 * max_minutes if max_minutes is not None else None
   runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device), max_seconds=max_seconds)
   if checkpoint is not None:
+    require_training_state(checkpoint)
     runner.load(str(checkpoint), map_location=str(env.device))
     # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
     runner.current_learning_iteration += 1
