@@ -1,7 +1,8 @@
 """coordex-bench task=NAME [num_envs=8,1024,...] [steps=200] [warmup=20] [json=out.json] [key=value ...]
+coordex-bench policy=RUN_OR_CHECKPOINT [num_envs=...] [...]
 
 Env steps/s of the full environment (actions, physics, managers, resets, observations; zero
-actions, no policy) against the physics inside it (the time its captured control-step graph took
+actions, or a trained policy's with policy= and its inference time left out) against the physics inside it (the time its captured control-step graph took
 within those same env steps), both counted in control steps x worlds per second; their ratio is the
 share of the env step that is physics, the rest being the framework's overhead. The graph replayed
 alone afterwards, from wherever the worlds ended up, is printed too ("physics alone").
@@ -16,7 +17,7 @@ import subprocess
 import sys
 import time
 
-from coordex.cli.args import build_task_cfg, split_args
+from coordex.cli.args import build_task_cfg, load_run, split_args
 
 USAGE = __doc__
 
@@ -59,22 +60,48 @@ class _PhysicsClock:
     return self.seconds + sum(start.elapsed_time(end) for start, end in self._events) / 1e3
 
 
-def measure(cfg, steps: int, warmup: int) -> dict:
+def _time_policy_steps(env, policy, vec_env, steps: int) -> float:
+  """Seconds spent in env.step alone while a policy acts: each step is timed between syncs, so the
+  policy's inference (between the steps) is left out."""
+  total = 0.0
+  for _ in range(steps):
+    action = policy(vec_env.get_observations())
+    _sync(env)
+    start = time.perf_counter()
+    env.step(action)
+    _sync(env)
+    total += time.perf_counter() - start
+  return total
+
+
+def measure(cfg, steps: int, warmup: int, checkpoint=None, info=None) -> dict:
   import torch
 
   from coordex.envs.rl_env import ManagerBasedRlEnv
 
   env = ManagerBasedRlEnv(cfg)
-  action = torch.zeros(env.num_envs, env.action_manager.action_dim, device=env.device)
-  for _ in range(warmup):
-    env.step(action)
-  _sync(env)
-  clock = _PhysicsClock(env)
-  start = time.perf_counter()
-  for _ in range(steps):
-    env.step(action)
-  _sync(env)
-  env_time = time.perf_counter() - start
+  if checkpoint is None:
+    zeros = torch.zeros(env.num_envs, env.action_manager.action_dim, device=env.device)
+    policy, vec_env = (lambda _: zeros), None
+  else:
+    from coordex.train.play import load_policy
+
+    vec_env, policy = load_policy(env, cfg, checkpoint, info)
+    # As in training: spread the episodes' ages, so that time-outs do not all fall on one step.
+    env.episode_length_buf.random_(0, env.max_episode_length)
+  with torch.inference_mode():
+    for _ in range(warmup):
+      env.step(policy(vec_env.get_observations() if vec_env else None))
+    _sync(env)
+    clock = _PhysicsClock(env)
+    if vec_env is not None:
+      env_time = _time_policy_steps(env, policy, vec_env, steps)
+    else:  # zero actions: no per-step sync of the bench's own, the env's launches run ahead
+      start = time.perf_counter()
+      for _ in range(steps):
+        env.step(zeros)
+      _sync(env)
+      env_time = time.perf_counter() - start
   physics_in_env = clock.total()
   env.sim.step = clock._step
   # The graph replayed back to back, from wherever the worlds ended up (mostly lying down).
@@ -89,6 +116,7 @@ def measure(cfg, steps: int, warmup: int) -> dict:
   n = env.num_envs
   return {
     "num_envs": n,
+    "actions": "zero" if checkpoint is None else f"policy {checkpoint}",
     "env_steps_per_s": n * steps / env_time,
     "physics_steps_per_s": n * steps / physics_in_env,
     "physics_alone_steps_per_s": n * steps / physics_time,
@@ -123,19 +151,27 @@ def main(argv: list[str] | None = None) -> None:
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
-  opts, overrides = split_args(argv, {"task": None, "num_envs": "8", "steps": "200", "warmup": "20", "json": None})
+  opts, overrides = split_args(
+    argv, {"task": None, "policy": None, "num_envs": "8", "steps": "200", "warmup": "20", "json": None}
+  )
+  checkpoint, info = None, None
+  if opts["policy"]:
+    checkpoint, info = load_run("policy", opts["policy"])
+    if opts["task"] and opts["task"] != info["task"]:
+      raise SystemExit(f"error: policy={opts['policy']} is a {info['task']!r} policy, not {opts['task']!r}")
+    opts["task"], overrides = info["task"], info["overrides"] + overrides
   counts = [int(n) for n in opts["num_envs"].split(",")]
   rows = []
   for n in counts:
     cfg = build_task_cfg(opts["task"], overrides + [f"scene.num_envs={n}"])
-    rows.append(measure(cfg, int(opts["steps"]), int(opts["warmup"])))
+    rows.append(measure(cfg, int(opts["steps"]), int(opts["warmup"]), checkpoint, info))
   import torch
 
   device = cfg.device
   card = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else _cpu_name()
   s = cfg.sim
   header = (
-    f"task {opts['task']}  device {device} ({card})  commit {_commit()}\n"
+    f"task {opts['task']}  device {device} ({card})  commit {_commit()}  actions {rows[0]['actions']}\n"
     f"physics dt {s.timestep:.5f} s x decimation {cfg.decimation}; solver {s.solver} it {s.iterations} "
     f"ls {s.ls_iterations} cone {s.cone} nconmax {s.nconmax} njmax {s.njmax}"
   )
