@@ -102,16 +102,15 @@ def randomize_friction(
   MuJoCo gives a contact the larger friction of its two geoms, so with include_ground the ground
   plane of that world gets the same value: the drawn friction is then what robot-ground contacts use.
   """
-  ent = env.scene[entity]
-  geoms = ent.geom_ids[ent.find_geoms(geom_names)[0]]
-  if include_ground:
-    ground = env.scene.ground_geom_id
-    if ground is None:
-      raise ValueError("randomize_friction(include_ground=True) needs scene.ground=True")
-    geoms = torch.cat([geoms, torch.tensor([ground], device=geoms.device)])
+  geoms = env.scene[entity].geom_index(geom_names)
+  ground = env.scene.ground_geom_id
+  if include_ground and ground is None:
+    raise ValueError("randomize_friction(include_ground=True) needs scene.ground=True")
   friction = env.sim.model_field("geom_friction")
   value = _sample(friction_range, (env_ids.numel(), 1), env.device)
   friction[env_ids[:, None], geoms, 0] = value
+  if include_ground:
+    friction[env_ids, ground, 0] = value[:, 0]
 
 
 def randomize_body_mass(
@@ -122,10 +121,9 @@ def randomize_body_mass(
   body_names: tuple[str, ...] = (".*",),
 ) -> None:
   """Scale body masses per world from the compiled values, then recompute derived inertia terms."""
-  ent = env.scene[entity]
-  bodies = ent.body_ids[ent.find_bodies(body_names)[0]]
+  bodies = env.scene[entity].body_index(body_names)
   mass = env.sim.model_field("body_mass")
-  nominal = torch.as_tensor(env.scene.mj_model.body_mass, dtype=mass.dtype, device=env.device)[bodies]
+  nominal = env.scene.nominal("body_mass")[bodies]
   mass[env_ids[:, None], bodies] = nominal * _sample(scale_range, (env_ids.numel(), len(bodies)), env.device)
   env.sim.set_const()
 
@@ -138,10 +136,9 @@ def randomize_com_offset(
   body_names: tuple[str, ...] = ("torso_link",),
 ) -> None:
   """Shift the centre of mass (body_ipos) of the given bodies by a uniform offset (x, y, z) per world."""
-  ent = env.scene[entity]
-  bodies = ent.body_ids[ent.find_bodies(body_names)[0]]
+  bodies = env.scene[entity].body_index(body_names)
   ipos = env.sim.model_field("body_ipos")
-  nominal = torch.as_tensor(env.scene.mj_model.body_ipos, dtype=ipos.dtype, device=env.device)[bodies]
+  nominal = env.scene.nominal("body_ipos")[bodies]
   offset = _uniform(offset_range, ("x", "y", "z"), env_ids.numel(), env.device)
   ipos[env_ids[:, None], bodies] = nominal + offset[:, None, :]
   env.sim.set_const()
@@ -173,9 +170,8 @@ def randomize_actuator_gains(
   acts = ent.actuator_ids
   gain = env.sim.model_field("actuator_gainprm")
   bias = env.sim.model_field("actuator_biasprm")
-  mjm = env.scene.mj_model
-  kp = torch.as_tensor(mjm.actuator_gainprm[:, 0], dtype=gain.dtype, device=env.device)[acts]
-  kd = -torch.as_tensor(mjm.actuator_biasprm[:, 2], dtype=gain.dtype, device=env.device)[acts]
+  kp = env.scene.nominal("actuator_gainprm")[acts, 0]
+  kd = -env.scene.nominal("actuator_biasprm")[acts, 2]
   n = env_ids.numel()
   kp_new = kp * _sample(stiffness_scale, (n, len(acts)), env.device)
   kd_new = kd * _sample(damping_scale, (n, len(acts)), env.device)

@@ -131,6 +131,21 @@ class Entity:
       self._lookups[key] = JointColumns(index, self.joint_qpos_adr[index], self.joint_dof_adr[index])
     return self._lookups[key]
 
+  def body_index(self, patterns: str | tuple[str, ...]) -> torch.Tensor:
+    """Model body ids of the matching bodies as a cached device tensor (no host copy per call)."""
+    return self._model_ids("body", patterns, self.body_ids, self.find_bodies)
+
+  def geom_index(self, patterns: str | tuple[str, ...]) -> torch.Tensor:
+    """Model geom ids of the matching geoms as a cached device tensor (no host copy per call)."""
+    return self._model_ids("geom", patterns, self.geom_ids, self.find_geoms)
+
+  def _model_ids(self, kind: str, patterns, table: torch.Tensor, find) -> torch.Tensor:
+    key = (f"{kind} ids", patterns if isinstance(patterns, str) else tuple(patterns))
+    if key not in self._lookups:
+      local, _ = find(patterns)
+      self._lookups[key] = table[torch.tensor(local, dtype=torch.long, device=table.device)]
+    return self._lookups[key]
+
   def _find(self, kind: str, patterns: str | tuple[str, ...], names: list[str]) -> tuple[list[int], list[str]]:
     key = (kind, patterns if isinstance(patterns, str) else tuple(patterns))
     if key not in self._lookups:
@@ -164,6 +179,8 @@ class Scene:
       for i in range(self.mj_model.nsensor)
     }
     self.default_qpos = self._default_qpos(device)
+    self.device = device
+    self._nominal: dict[str, torch.Tensor] = {}
     ground = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
     self.ground_geom_id: int | None = ground if ground >= 0 else None
 
@@ -176,6 +193,15 @@ class Scene:
     if name not in self._sensors:
       raise KeyError(f"scene has no sensor {name!r}; sensors: {list(self._sensors)}")
     return self._sensors[name]
+
+  def nominal(self, field: str) -> torch.Tensor:
+    """A compiled model field (body_mass, actuator_gainprm, ...) as a cached float32 device tensor:
+    the values that randomization events scale, read without a host copy per call."""
+    if field not in self._nominal:
+      if not hasattr(self.mj_model, field):
+        raise AttributeError(f"MjModel has no field {field!r}")
+      self._nominal[field] = torch.as_tensor(getattr(self.mj_model, field), dtype=torch.float32, device=self.device)
+    return self._nominal[field]
 
   def _default_qpos(self, device: torch.device) -> torch.Tensor:
     qpos = torch.tensor(self.mj_model.qpos0, dtype=torch.float32, device=device)
