@@ -109,8 +109,8 @@ class ManagerBasedRlEnv(gym.Env):
     self.action_manager.apply()
     self.sim.step()
     self.common_step_counter += 1
-    self.state_cache.clear()
     done, nonfinite, overflow = self._score_step()
+    # Replays do not run Python: what a phase left in the cache is stale once resets edit the state.
     self.state_cache.clear()
 
     self.extras = {"log": {}}
@@ -120,7 +120,6 @@ class ManagerBasedRlEnv(gym.Env):
       self.extras["log"].update(self._reset_finished(reset_ids))
     if self.event_manager.has("interval"):
       self.event_manager.apply("interval", dt=self.step_dt)
-      self.state_cache.clear()
     self.obs = self._observe()
     self.state_cache.clear()
     self.extras["time_outs"] = self.time_outs
@@ -128,7 +127,8 @@ class ManagerBasedRlEnv(gym.Env):
 
   def _score_step_eager(self) -> tuple[torch.Tensor, ...]:
     """After physics: health check, terminations, rewards and metrics (captured as one graph on cuda)."""
-    # A capture that failed half-way leaves never-computed tensors in the cache: start from none.
+    # Each phase starts from an empty cache: the state changed since the last one, and a capture
+    # that failed half-way leaves never-computed tensors behind.
     self.state_cache.clear()
     self.episode_length_buf += 1
     nonfinite, overflow = self.sim.faulty_worlds()

@@ -32,7 +32,6 @@ class RewardManager:
     self.episode_sums = torch.zeros(env.num_envs, len(self.terms), device=env.device)
     self.weighted = torch.zeros_like(self.episode_sums)
     """This step's weight * value * dt per term, (num_envs, num_terms)."""
-    self.reward = torch.zeros(env.num_envs, device=env.device)
 
   @property
   def step_values(self) -> dict[str, torch.Tensor]:
@@ -41,12 +40,13 @@ class RewardManager:
 
   def compute(self, dt: float, valid: torch.Tensor | None = None) -> torch.Tensor:
     """Weighted sum of the terms; worlds where `valid` is False (blown-up physics) score 0 everywhere."""
+    n = self._env.num_envs
     if not self.terms:
-      return self.reward
+      return torch.zeros(n, device=self._env.device)
     values = []
     for t in self.terms:
       value = t(self._env)
-      if value.shape != self.reward.shape:
+      if value.shape != (n,):
         raise ValueError(f"reward term {t.name!r} must return ({self._env.num_envs},), got {tuple(value.shape)}")
       values.append(value)
     weighted = torch.stack(values, dim=1) * (self._weights * dt)
@@ -55,9 +55,7 @@ class RewardManager:
     # In place: a captured step (sim.tensor_graph) must keep writing the buffers others read.
     self.weighted.copy_(weighted)
     self.episode_sums += weighted
-    reward = weighted.sum(dim=1)
-    self.reward.copy_(reward)
-    return reward  # a fresh tensor, so that a caller may keep it past the next step
+    return weighted.sum(dim=1)  # a fresh tensor, so that a caller may keep it past the next step
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     means = self.episode_sums[env_ids].mean(dim=0) / self._env.max_episode_length_s
