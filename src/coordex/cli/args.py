@@ -41,6 +41,15 @@ def load_run(option: str, value: str | None) -> tuple[Path, dict]:
   return checkpoint, read_run_info(checkpoint)
 
 
+def load_run_task(option: str, value: str, task: str | None, overrides: list[str]) -> tuple[Path, dict, str, list[str]]:
+  """load_run, plus the task and overrides that rebuild the run's env: the run's own settings first,
+  then the command line's. A task= given beside it must be the run's."""
+  checkpoint, info = load_run(option, value)
+  if task and task != info["task"]:
+    raise SystemExit(f"error: {option}={value} is a {info['task']!r} run, not {task!r}")
+  return checkpoint, info, info["task"], info["overrides"] + overrides
+
+
 def flag(options: dict[str, str | None], name: str) -> bool:
   """A true/false CLI option; anything else is an error, not a silent false."""
   value = parse_value(options[name] or "")

@@ -2,8 +2,8 @@
 coordex-bench policy=RUN_OR_CHECKPOINT [num_envs=...] [...]
 
 Env steps/s of the full environment (actions, physics, managers, resets, observations; zero
-actions, or a trained policy's with policy= and its inference time left out) against the physics inside it (the time its captured control-step graph took
-within those same env steps), both counted in control steps x worlds per second; their ratio is the
+actions, or a trained policy's with policy= and its inference time left out) against the physics
+inside it (the time its captured control-step graph took within those same env steps), both counted in control steps x worlds per second; their ratio is the
 share of the env step that is physics, the rest being the framework's overhead. The graph replayed
 alone afterwards, from wherever the worlds ended up, is printed too ("physics alone").
 """
@@ -17,7 +17,7 @@ import subprocess
 import sys
 import time
 
-from coordex.cli.args import build_task_cfg, load_run, split_args
+from coordex.cli.args import build_task_cfg, load_run_task, split_args
 
 USAGE = __doc__
 
@@ -36,9 +36,10 @@ class _PhysicsClock:
   the very states the env visits (standing, falling, freshly reset), not on a replay of its own."""
 
   def __init__(self, env):
+    self._sim = env.sim
     self._step = env.sim.step
     self._cuda = env.device.type == "cuda"
-    self.seconds = 0.0
+    self._seconds = 0.0
     self._events = []
     env.sim.step = self
 
@@ -54,18 +55,20 @@ class _PhysicsClock:
     else:  # Warp's cpu kernels run in the calling thread: the wall clock is the physics time
       start = time.perf_counter()
       self._step()
-      self.seconds += time.perf_counter() - start
+      self._seconds += time.perf_counter() - start
 
-  def total(self) -> float:
-    return self.seconds + sum(start.elapsed_time(end) for start, end in self._events) / 1e3
+  def stop(self) -> float:
+    """Put sim.step back; the physics seconds timed (read after a sync)."""
+    self._sim.step = self._step
+    return self._seconds + sum(start.elapsed_time(end) for start, end in self._events) / 1e3
 
 
-def _time_policy_steps(env, policy, vec_env, steps: int) -> float:
+def _time_policy_steps(env, next_action, steps: int) -> float:
   """Seconds spent in env.step alone while a policy acts: each step is timed between syncs, so the
   policy's inference (between the steps) is left out."""
   total = 0.0
   for _ in range(steps):
-    action = policy(vec_env.get_observations())
+    action = next_action()
     _sync(env)
     start = time.perf_counter()
     env.step(action)
@@ -82,28 +85,28 @@ def measure(cfg, steps: int, warmup: int, checkpoint=None, info=None) -> dict:
   env = ManagerBasedRlEnv(cfg)
   if checkpoint is None:
     zeros = torch.zeros(env.num_envs, env.action_manager.action_dim, device=env.device)
-    policy, vec_env = (lambda _: zeros), None
+    next_action = lambda: zeros  # noqa: E731
   else:
     from coordex.train.play import load_policy
 
     vec_env, policy = load_policy(env, cfg, checkpoint, info)
+    next_action = lambda: policy(vec_env.get_observations())  # noqa: E731
     # As in training: spread the episodes' ages, so that time-outs do not all fall on one step.
     env.episode_length_buf.random_(0, env.max_episode_length)
   with torch.inference_mode():
     for _ in range(warmup):
-      env.step(policy(vec_env.get_observations() if vec_env else None))
+      env.step(next_action())
     _sync(env)
     clock = _PhysicsClock(env)
-    if vec_env is not None:
-      env_time = _time_policy_steps(env, policy, vec_env, steps)
+    if checkpoint is not None:
+      env_time = _time_policy_steps(env, next_action, steps)
     else:  # zero actions: no per-step sync of the bench's own, the env's launches run ahead
       start = time.perf_counter()
       for _ in range(steps):
         env.step(zeros)
       _sync(env)
       env_time = time.perf_counter() - start
-  physics_in_env = clock.total()
-  env.sim.step = clock._step
+  physics_in_env = clock.stop()
   # The graph replayed back to back, from wherever the worlds ended up (mostly lying down).
   for _ in range(warmup):
     env.sim.step()
@@ -156,10 +159,7 @@ def main(argv: list[str] | None = None) -> None:
   )
   checkpoint, info = None, None
   if opts["policy"]:
-    checkpoint, info = load_run("policy", opts["policy"])
-    if opts["task"] and opts["task"] != info["task"]:
-      raise SystemExit(f"error: policy={opts['policy']} is a {info['task']!r} policy, not {opts['task']!r}")
-    opts["task"], overrides = info["task"], info["overrides"] + overrides
+    checkpoint, info, opts["task"], overrides = load_run_task("policy", opts["policy"], opts["task"], overrides)
   counts = [int(n) for n in opts["num_envs"].split(",")]
   rows = []
   for n in counts:

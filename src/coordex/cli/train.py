@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, load_run, split_args
+from coordex.cli.args import build_task_cfg, flag, load_run_task, split_args
 from coordex.envs.registry import list_tasks
 from coordex.train.checkpoint import require_training_state
 
@@ -29,15 +29,11 @@ def main(argv: list[str] | None = None) -> None:
   resume = Path(opts["resume"]) if opts["resume"] else None
   task = opts["task"]
   if resume is not None:
-    checkpoint, info = load_run("resume", opts["resume"])
+    checkpoint, _, task, overrides = load_run_task("resume", opts["resume"], task, overrides)
     try:
       require_training_state(checkpoint)
     except ValueError as err:
       raise SystemExit(f"error: {err}") from None
-    if task and task != info["task"]:
-      raise SystemExit(f"error: resume={resume} is a {info['task']!r} run, not {task!r}")
-    task = info["task"]
-    overrides = info["overrides"] + overrides  # the run's own settings first, then any new ones
   cfg = build_task_cfg(task, overrides)
 
   from coordex.train.runner import train  # torch/rsl-rl import is slow: only after the args are valid
