@@ -19,11 +19,11 @@ pytestmark = pytest.mark.skipif(not DEVICE.startswith("cuda"), reason="CUDA grap
 NUM_ENVS = 64
 
 
-def make_env(capture: bool) -> ManagerBasedRlEnv:
+def make_env() -> ManagerBasedRlEnv:
   cfg = make_task_cfg("G1Velocity")
   cfg.scene.num_envs = NUM_ENVS
   cfg.device = DEVICE
-  cfg.capture_managers = capture
+  cfg.capture_managers = True
   # Short episodes (30 steps), so that episodes end and worlds reset inside the tests.
   cfg.episode_length_s = 0.5
   return ManagerBasedRlEnv(cfg)
@@ -53,7 +53,7 @@ def test_captured_step_computes_what_the_eager_step_computes():
   # Two runs of the same scoring and observing from the same state: once replayed from the graphs,
   # once eagerly. (Comparing two whole rollouts would not work: GPU contact physics sums in an order
   # that varies from run to run, and the worlds drift apart at float precision.)
-  env = make_env(capture=True)
+  env = make_env()
   gen = torch.Generator().manual_seed(3)
   for _ in range(30):  # long enough to capture, fall and reset; 0.5 s episodes are 30 steps
     env.step((0.5 * torch.randn(NUM_ENVS, env.action_manager.action_dim, generator=gen)).to(DEVICE))
@@ -89,7 +89,7 @@ def test_captured_step_computes_what_the_eager_step_computes():
 
 
 def test_results_of_a_captured_step_survive_the_next_step():
-  env = make_env(capture=True)
+  env = make_env()
   zeros = torch.zeros(NUM_ENVS, env.action_manager.action_dim, device=DEVICE)
   for _ in range(4):
     env.step(zeros)
@@ -100,7 +100,7 @@ def test_results_of_a_captured_step_survive_the_next_step():
 
 
 def test_nan_in_one_world_is_caught_inside_the_captured_step():
-  env = make_env(capture=True)
+  env = make_env()
   zeros = torch.zeros(NUM_ENVS, env.action_manager.action_dim, device=DEVICE)
   for _ in range(4):
     env.step(zeros)
@@ -114,7 +114,7 @@ def test_nan_in_one_world_is_caught_inside_the_captured_step():
 
 
 def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count():
-  env = make_env(capture=True)
+  env = make_env()
   zeros = torch.zeros(NUM_ENVS, env.action_manager.action_dim, device=DEVICE)
   for _ in range(10):
     env.step(zeros)

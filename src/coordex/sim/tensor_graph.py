@@ -38,9 +38,9 @@ def _clone(outputs: Any) -> Any:
 class TensorGraph:
   """Calls `fn()` eagerly for `warmup` calls, captures it on the next and replays it from then on.
 
-  On a CPU device, or with `enabled=False`, every call is eager. Each call returns fresh tensors
-  (clones of the graph's outputs on replay), so callers may keep results across steps, as rsl-rl
-  keeps the previous observation while the next step runs.
+  On a CPU device, or with `enabled=False`, every call is eager. A replay returns clones of the
+  graph's outputs, so callers may keep results across steps, as rsl-rl keeps the previous
+  observation while the next step runs; `fn` should return fresh tensors too, for the eager calls.
   """
 
   def __init__(self, name: str, fn: Callable[[], Any], device: torch.device, enabled: bool = True, warmup: int = 2):
