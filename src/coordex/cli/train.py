@@ -1,7 +1,10 @@
-"""coordex-train task=NAME [key=value ...] [resume=RUN_DIR] [log_root=logs] [max_minutes=M] | coordex-train list
+"""coordex-train task=NAME [key=value ...] [resume=RUN_DIR] [init=RUN_OR_CHECKPOINT] [log_root=logs] [max_minutes=M]
+coordex-train list
 
 max_minutes stops after the iteration in which that much wall clock has passed, saving a checkpoint:
 train in slices and continue each with resume=RUN_DIR.
+init starts a new run from the actor and critic of another run (or shipped policy) with the same
+observation and action sizes, e.g. init=assets/policies/g1_velocity; the optimizer starts fresh.
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, load_run_task, split_args
+from coordex.cli.args import build_task_cfg, flag, load_run, load_run_task, split_args
 from coordex.envs.registry import list_tasks
 from coordex.train.checkpoint import require_training_state
 
@@ -25,8 +28,15 @@ def main(argv: list[str] | None = None) -> None:
   if argv[0] in ("list", "--list"):
     print("\n".join(list_tasks()))
     return
-  opts, overrides = split_args(argv, {"task": None, "resume": None, "log_root": "logs", "onnx": "true", "max_minutes": None})
+  opts, overrides = split_args(argv, {
+    "task": None, "resume": None, "init": None, "log_root": "logs", "onnx": "true", "max_minutes": None,
+  })
   resume = Path(opts["resume"]) if opts["resume"] else None
+  init = None
+  if opts["init"]:
+    if resume is not None:
+      raise SystemExit("error: give resume= (continue a run) or init= (start a new run from weights), not both")
+    init, _ = load_run("init", opts["init"])
   task = opts["task"]
   if resume is not None:
     checkpoint, _, task, overrides = load_run_task("resume", opts["resume"], task, overrides)
@@ -36,13 +46,15 @@ def main(argv: list[str] | None = None) -> None:
       raise SystemExit(f"error: {err}") from None
   cfg = build_task_cfg(task, overrides)
 
-  from coordex.train.runner import train  # torch/rsl-rl import is slow: only after the args are valid
+  from coordex.train.runner import IncompatibleInit, train  # torch/rsl-rl import is slow: only after the args are valid
 
   try:
     train(
       cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"),
-      max_minutes=_minutes(opts["max_minutes"]),
+      max_minutes=_minutes(opts["max_minutes"]), init=init,
     )
+  except IncompatibleInit as err:
+    raise SystemExit(f"error: {err}") from None
   except KeyboardInterrupt:
     raise SystemExit(130) from None
 

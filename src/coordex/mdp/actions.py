@@ -12,7 +12,12 @@ from coordex.scene.names import resolve_values
 
 
 class JointPositionAction(ActionTerm):
-  """target = offset + scale * action, written to the actuators of the selected joints."""
+  """target = offset + scale * action, written to the actuators of the selected joints.
+
+  Optionally the target is kept inside the joints' ranges (`clip_to_joint_range`; `unclipped_target`
+  keeps what the policy asked for, so a reward can penalize asking past the range) and reaches the
+  actuators `delay_steps` control steps late, drawn per episode (actuation and communication latency).
+  """
 
   cfg: JointPositionActionCfg
 
@@ -38,23 +43,57 @@ class JointPositionAction(ActionTerm):
       self.scale = torch.full((len(joint_names),), float(cfg.scale), device=env.device)
     self.raw_action = torch.zeros(env.num_envs, len(joint_names), device=env.device)
     self.target = torch.zeros_like(self.raw_action)
+    """What the actuators receive this step (after clipping and delay)."""
+    self.unclipped_target = torch.zeros_like(self.raw_action)
+    """offset + scale * action before `clip_to_joint_range`."""
+    limits = ent.joint_limits[self.joint_index]
+    if cfg.clip_to_joint_range:
+      unlimited = [n for n, (lo, hi) in zip(joint_names, limits.tolist()) if hi <= lo]
+      if unlimited:
+        raise ValueError(f"clip_to_joint_range needs joint ranges; joints {unlimited} have none")
+    self.range_low, self.range_high = limits[:, 0], limits[:, 1]
+    """The selected joints' ranges (what clip_to_joint_range keeps targets inside)."""
+    low, high = cfg.delay_steps
+    # Ring of the last max-delay targets, newest first: row d is the target of d steps ago.
+    self._history = torch.zeros(high + 1, env.num_envs, len(joint_names), device=env.device)
+    self.delay = torch.full((env.num_envs,), low, dtype=torch.long, device=env.device)
+    """Per-world delay [control steps] of this episode."""
+    self._rows = torch.arange(env.num_envs, device=env.device)
 
   @property
   def action_dim(self) -> int:
     return len(self.joint_names)
 
+  def _offset(self) -> torch.Tensor | float:
+    return self._entity.default_joint_pos[:, self.joint_index] if self.cfg.use_default_offset else 0.0
+
   def process(self, actions: torch.Tensor) -> None:
     self.raw_action.copy_(actions)
     if self.cfg.clip is not None:
       actions = actions.clamp(*self.cfg.clip)
-    offset = self._entity.default_joint_pos[:, self.joint_index] if self.cfg.use_default_offset else 0.0
-    self.target = offset + self.scale * actions
+    target = self._offset() + self.scale * actions
+    self.unclipped_target.copy_(target)
+    if self.cfg.clip_to_joint_range:
+      target = torch.maximum(torch.minimum(target, self.range_high), self.range_low)
+    if self._history.shape[0] == 1:
+      self.target.copy_(target)
+      return
+    self._history[1:] = self._history[:-1].clone()
+    self._history[0] = target
+    self.target.copy_(self._history[self.delay, self._rows])
 
   def apply(self) -> None:
     self.env.sim.ctrl[:, self.ctrl_index] = self.target
 
   def reset(self, env_ids: torch.Tensor) -> None:
     self.raw_action.index_fill_(0, env_ids, 0.0)
+    # A new episode's delayed steps send the zero-action target (the home pose), never the last episode's.
+    home = self._offset()
+    home = home[env_ids] if isinstance(home, torch.Tensor) else torch.zeros_like(self.target[env_ids])
+    self._history[:, env_ids] = home
+    low, high = self.cfg.delay_steps
+    if high > low:
+      self.delay[env_ids] = torch.randint(low, high + 1, (env_ids.numel(),), device=self.delay.device)
 
 
 @dataclass
@@ -70,10 +109,18 @@ class JointPositionActionCfg(ActionTermCfg):
   """Add the (per-world) default joint position, so zero action holds the home pose."""
   clip: tuple[float, float] | None = None
   """Clamp raw actions to this range before scaling (declared, so never a silent change)."""
+  clip_to_joint_range: bool = False
+  """Keep each joint target inside its joint's range (a bounded action); pair it with a penalty on
+  `unclipped_target` (mdp.action_target_out_of_range) so the policy learns not to ask past it."""
+  delay_steps: tuple[int, int] = (0, 0)
+  """Targets reach the actuators this many control steps late, drawn per episode from [low, high]."""
 
   def __post_init__(self) -> None:
     if self.clip is not None and self.clip[0] > self.clip[1]:
       raise ValueError(f"action clip {self.clip} has low > high; give (low, high)")
+    low, high = self.delay_steps
+    if not (0 <= low <= high) or int(low) != low or int(high) != high:
+      raise ValueError(f"delay_steps {self.delay_steps} must be whole control steps with 0 <= low <= high")
 
 
 class CommandedJointPositionAction(ActionTerm):

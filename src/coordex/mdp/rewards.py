@@ -51,8 +51,22 @@ def joint_vel_l2(env: Any, entity: str = "robot", joint_names: tuple[str, ...] |
   return torch.sum(torch.square(state.joint_vel(env, entity, joint_names)), dim=1)
 
 
-def joint_acc_l2(env: Any, entity: str = "robot") -> torch.Tensor:
-  return torch.sum(torch.square(env.sim.qacc[:, env.scene[entity].joint_dof_adr]), dim=1)
+def joint_acc_l2(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
+  return torch.sum(torch.square(env.sim.qacc[:, env.scene[entity].joint_columns(joint_names).dof]), dim=1)
+
+
+def action_target_out_of_range(env: Any, term: str = "joint_pos") -> torch.Tensor:
+  """How far a JointPositionAction's requested targets lie outside their joints' ranges [rad], summed."""
+  action = env.action_manager.terms[term]
+  target = action.unclipped_target
+  return torch.sum((action.range_low - target).clamp(min=0) + (target - action.range_high).clamp(min=0), dim=1)
+
+
+def action_target_out_of_range_fraction(env: Any, term: str = "joint_pos") -> torch.Tensor:
+  """Share of a JointPositionAction's joints whose requested target lies outside the joint range."""
+  action = env.action_manager.terms[term]
+  target = action.unclipped_target
+  return ((target < action.range_low) | (target > action.range_high)).float().mean(dim=1)
 
 
 def joint_torques_l2(env: Any, entity: str = "robot") -> torch.Tensor:

@@ -32,6 +32,10 @@ def seed_everything(seed: int) -> None:
   torch.manual_seed(seed)
 
 
+class IncompatibleInit(ValueError):
+  """The init= checkpoint does not fit the run's actor and critic."""
+
+
 class TimeBudgetReached(Exception):
   """Raised after the iteration during which a run's wall-clock budget ran out."""
 
@@ -91,6 +95,22 @@ def _save_for_resume(runner: CoordexRunner, run_dir: Path, ranks, reason: str) -
     print(f"{reason}: saved {path}; continue with resume={run_dir}", flush=True)
 
 
+def _init_weights(runner: CoordexRunner, init: Path, obs_dims: dict[str, int], action_dim: int) -> None:
+  checkpoint = latest_checkpoint(init)
+  info = read_run_info(checkpoint)
+  if info["action_dim"] != action_dim or info["obs_dims"] != obs_dims:
+    raise IncompatibleInit(
+      f"init={init}: its sizes (obs {info['obs_dims']}, actions {info['action_dim']}) differ from this env's "
+      f"(obs {obs_dims}, actions {action_dim}); initialize from a run with the same observation and action sizes"
+    )
+  saved = torch.load(str(checkpoint), map_location=str(runner.device), weights_only=False)
+  try:
+    runner.alg.load(saved, load_cfg={"actor": True, "critic": True}, strict=True)
+  except (KeyError, RuntimeError) as err:
+    raise IncompatibleInit(f"init={init}: {checkpoint} does not fit this run's actor and critic ({err})") from None
+  print(f"initialized actor and critic from {checkpoint} ({info['task']}); optimizer and iterations start fresh")
+
+
 def make_run_dir(cfg: TaskCfg, log_root: Path) -> Path:
   name = cfg.agent.experiment_name or cfg.task_name
   stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
@@ -106,9 +126,14 @@ def train(
   resume: Path | None = None,
   export_onnx: bool = True,
   max_minutes: float | None = None,
+  init: Path | None = None,
 ) -> Path:
   """Train until cfg.agent.max_iterations (counting a resumed run's earlier iterations), or until
-  max_minutes of wall clock have passed, saving a checkpoint to resume from. Returns the run folder."""
+  max_minutes of wall clock have passed, saving a checkpoint to resume from. Returns the run folder.
+
+  `init` starts a new run from another run's actor and critic weights (with their normalizers), for
+  example a related task's policy with the same observation and action sizes; the optimizer and the
+  iteration count start fresh."""
   seed_everything(cfg.seed)
   env = ManagerBasedRlEnv(cfg)
   print(env.describe(), flush=True)
@@ -133,6 +158,8 @@ def train(
     # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
     runner.current_learning_iteration += 1
     print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
+  if init is not None:
+    _init_weights(runner, init, obs_dims, vec_env.num_actions)
   first_it = runner.current_learning_iteration
   remaining = cfg.agent.max_iterations - first_it
   start = time.time()
