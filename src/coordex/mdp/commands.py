@@ -39,6 +39,8 @@ class UniformVelocityCommand(CommandTerm):
     return self._command
 
   def resample(self, env_mask: torch.Tensor) -> None:
+    if self.cfg.external:
+      return
     cmd = self._low + torch.rand_like(self._command) * (self._high - self._low)
     standing = torch.rand_like(self._command[:, 0]) < self.cfg.rel_standing_envs
     cmd = torch.where(standing[:, None], torch.zeros_like(cmd), cmd)
@@ -70,6 +72,8 @@ class UniformVelocityCommandCfg(CommandTermCfg):
   """Yaw-rate range [rad/s]."""
   rel_standing_envs: float = 0.1
   """Fraction of resamples that command standing still."""
+  external: bool = False
+  """When True the command is written by someone else (a scripted operator) and never resampled."""
 
 
 class JointTargetCommand(CommandTerm):

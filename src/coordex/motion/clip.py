@@ -1,0 +1,213 @@
+"""The reference-motion file: one clip per `.npz`, at the control rate, of a robot and its objects.
+
+Every stage after the demonstrations reads this format (the body and hand teachers, reference-state
+initialisation, the priors' data). A file stores only simulated state; body poses and velocities
+come from forward kinematics when a clip is loaded against a model (`coordex.motion.kinematics`), so
+files stay small.
+
+Fields of a file (T frames, J joints of an entity; quaternions w, x, y, z; world frame):
+
+    format_version          ()        int, FORMAT_VERSION
+    fps                     ()        int, frames per second: the control rate of the env that recorded it
+    meta                    ()        str, JSON: task, seed, operator settings, outcome
+    entities                (E,)      str, entity names; 'robot' first
+    <entity>/joint_names    (J,)      str, hinge/slide joint names in the order of the columns below
+    <entity>/joint_pos      (T, J)    float32 [rad or m]
+    <entity>/joint_vel      (T, J)    float32 [rad/s or m/s]
+    <entity>/root_pos       (T, 3)    float32, free-root entities only (robot, bottle, cube) [m]
+    <entity>/root_quat      (T, 4)    float32, unit quaternions
+    <entity>/root_lin_vel   (T, 3)    float32, world frame [m/s]
+    <entity>/root_ang_vel   (T, 3)    float32, world frame [rad/s] (MuJoCo's free-joint qvel holds it
+                                      in the body frame; the recorder rotates it)
+
+An entity without a free root (the fridge) has no root_* fields; one without joints (a bottle) has
+J = 0. `load_clip` checks every field and refuses a file with a clear message that names the file
+and the field: nothing is repaired on the way in.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT_VERSION = 1
+QUAT_TOLERANCE = 1e-3
+"""Largest | |q| - 1 | accepted for a stored quaternion."""
+_ROOT_FIELDS = {"root_pos": 3, "root_quat": 4, "root_lin_vel": 3, "root_ang_vel": 3}
+_JOINT_FIELDS = ("joint_pos", "joint_vel")
+
+
+class MotionFormatError(ValueError):
+  """A reference-motion file that does not meet the format; the message names the file and field."""
+
+
+@dataclass
+class RootMotion:
+  """A free root's trajectory (world frame)."""
+
+  pos: np.ndarray
+  quat: np.ndarray
+  lin_vel: np.ndarray
+  ang_vel: np.ndarray
+
+
+@dataclass
+class EntityMotion:
+  """One entity's trajectory: its joints and, if it has a free root, the root."""
+
+  joint_names: tuple[str, ...]
+  joint_pos: np.ndarray
+  joint_vel: np.ndarray
+  root: RootMotion | None = None
+
+  @property
+  def num_frames(self) -> int:
+    return int(self.joint_pos.shape[0])
+
+
+@dataclass
+class MotionClip:
+  """A clip of a robot and its objects at `fps` frames per second."""
+
+  fps: int
+  robot: EntityMotion
+  objects: dict[str, EntityMotion] = field(default_factory=dict)
+  meta: dict[str, Any] = field(default_factory=dict)
+
+  @property
+  def num_frames(self) -> int:
+    return self.robot.num_frames
+
+  @property
+  def duration_s(self) -> float:
+    return self.num_frames / self.fps
+
+  def entities(self) -> dict[str, EntityMotion]:
+    return {"robot": self.robot, **self.objects}
+
+
+def save_clip(clip: MotionClip, path: str | Path) -> Path:
+  """Write `clip` as one compressed .npz (float32 arrays); validates it first, as load_clip would."""
+  path = Path(path)
+  arrays: dict[str, np.ndarray] = {
+    "format_version": np.array(FORMAT_VERSION),
+    "fps": np.array(int(clip.fps)),
+    "meta": np.array(json.dumps(clip.meta, sort_keys=True)),
+    "entities": np.array(list(clip.entities()), dtype=np.str_),
+  }
+  for name, motion in clip.entities().items():
+    arrays[f"{name}/joint_names"] = np.array(motion.joint_names, dtype=np.str_).reshape(-1)
+    arrays[f"{name}/joint_pos"] = np.asarray(motion.joint_pos, dtype=np.float32)
+    arrays[f"{name}/joint_vel"] = np.asarray(motion.joint_vel, dtype=np.float32)
+    if motion.root is not None:
+      for key in _ROOT_FIELDS:
+        arrays[f"{name}/{key}"] = np.asarray(getattr(motion.root, key.removeprefix("root_")), dtype=np.float32)
+  _validate(arrays, str(path), fps=None, joint_names=None)
+  path.parent.mkdir(parents=True, exist_ok=True)
+  tmp = path.with_name(path.name + ".tmp.npz")
+  np.savez_compressed(tmp, **arrays)
+  tmp.replace(path)
+  return path
+
+
+def load_clip(path: str | Path, fps: int | None = None, joint_names: tuple[str, ...] | None = None) -> MotionClip:
+  """Read and check a clip. `fps` (the control rate of the env it will drive) and `joint_names` (the
+  robot's joints, in order), when given, must match the file exactly."""
+  path = Path(path)
+  if not path.is_file():
+    raise MotionFormatError(f"{path}: no such reference-motion file")
+  try:
+    with np.load(path, allow_pickle=False) as data:
+      arrays = {key: data[key] for key in data.files}
+  except (OSError, ValueError, EOFError) as err:
+    raise MotionFormatError(f"{path}: not a readable .npz reference-motion file ({err})") from None
+  _validate(arrays, str(path), fps, joint_names)
+  entities = {}
+  for name in arrays["entities"].tolist():
+    root = None
+    if f"{name}/root_pos" in arrays:
+      root = RootMotion(*(arrays[f"{name}/{key}"] for key in _ROOT_FIELDS))
+    entities[name] = EntityMotion(
+      joint_names=tuple(arrays[f"{name}/joint_names"].tolist()),
+      joint_pos=arrays[f"{name}/joint_pos"],
+      joint_vel=arrays[f"{name}/joint_vel"],
+      root=root,
+    )
+  robot = entities.pop("robot")
+  meta = json.loads(str(arrays["meta"]))
+  return MotionClip(fps=int(arrays["fps"]), robot=robot, objects=entities, meta=meta)
+
+
+def _validate(arrays: dict[str, np.ndarray], where: str, fps: int | None, joint_names: tuple[str, ...] | None) -> None:
+  def fail(key: str, message: str) -> None:
+    raise MotionFormatError(f"{where}: field {key!r}: {message}")
+
+  def need(key: str) -> np.ndarray:
+    if key not in arrays:
+      raise MotionFormatError(f"{where}: missing field {key!r}")
+    return arrays[key]
+
+  version = need("format_version")
+  if version.shape != () or int(version) != FORMAT_VERSION:
+    fail("format_version", f"is {version.tolist()}, this reader reads version {FORMAT_VERSION}")
+  file_fps = need("fps")
+  if file_fps.shape != () or not np.issubdtype(file_fps.dtype, np.integer) or int(file_fps) <= 0:
+    fail("fps", f"must be a positive integer, got {file_fps.tolist()}")
+  if fps is not None and int(file_fps) != int(fps):
+    fail("fps", f"is {int(file_fps)} but the env runs at {fps} control steps per second; record or resample at {fps}")
+  need("meta")
+  try:
+    json.loads(str(arrays["meta"]))
+  except json.JSONDecodeError as err:
+    fail("meta", f"is not JSON ({err})")
+  names = need("entities").tolist()
+  if not isinstance(names, list) or not names or names[0] != "robot":
+    fail("entities", f"must list the entity names with 'robot' first, got {names}")
+  frames = None
+  for name in names:
+    joints = need(f"{name}/joint_names").tolist()
+    if len(set(joints)) != len(joints):
+      fail(f"{name}/joint_names", "has duplicate names")
+    if name == "robot" and joint_names is not None and tuple(joints) != tuple(joint_names):
+      if len(joints) != len(joint_names):
+        fail("robot/joint_names", f"has {len(joints)} joints, the robot has {len(joint_names)}: {list(joint_names)}")
+      wrong = [(i, a, b) for i, (a, b) in enumerate(zip(joints, joint_names)) if a != b]
+      fail("robot/joint_names", f"differs from the robot's joint order, first at column {wrong[0][0]}: "
+           f"{wrong[0][1]!r} where the robot has {wrong[0][2]!r}")
+    widths = {key: len(joints) for key in _JOINT_FIELDS}
+    if f"{name}/root_pos" in arrays or name == "robot":
+      widths.update(_ROOT_FIELDS)
+    for key, width in widths.items():
+      full = f"{name}/{key}"
+      value = need(full)
+      if value.ndim != 2 or value.shape[1] != width:
+        fail(full, f"has shape {value.shape}, expected (frames, {width})")
+      if not np.issubdtype(value.dtype, np.floating):
+        fail(full, f"has dtype {value.dtype}, expected floating point")
+      if frames is None:
+        frames = value.shape[0]
+        if frames == 0:
+          fail(full, "has zero frames; a clip needs at least one")
+      elif value.shape[0] != frames:
+        fail(full, f"has {value.shape[0]} frames, other fields have {frames}")
+      bad = ~np.isfinite(value)
+      if bad.any():
+        frame = int(np.argwhere(bad)[0][0])
+        fail(full, f"holds NaN or Inf (first at frame {frame})")
+    quat_key = f"{name}/root_quat"
+    if quat_key in arrays:
+      norm_error = np.abs(np.linalg.norm(arrays[quat_key], axis=1) - 1.0)
+      if norm_error.max() > QUAT_TOLERANCE:
+        frame = int(norm_error.argmax())
+        fail(quat_key, f"is not a unit quaternion at frame {frame} (norm {1 + norm_error[frame]:.6f}); "
+             "store normalized (w, x, y, z) quaternions")
+
+
+def clip_summary(clip: MotionClip) -> str:
+  objects = ", ".join(clip.objects) or "none"
+  return (f"{clip.num_frames} frames at {clip.fps} fps ({clip.duration_s:.2f} s), "
+          f"{len(clip.robot.joint_names)} robot joints, objects: {objects}")

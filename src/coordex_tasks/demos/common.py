@@ -1,0 +1,171 @@
+"""What the three tasks' operators share: the recording env, grasp poses, world reads and smoothing.
+
+The recording env is the leg controller's task (G1WujiVelocity) in a task scene: the policy walks
+on the operator's base-velocity command while the arms and fingers follow the operator's targets
+(the commands are external). Randomization of masses and gains and the pushes are off: the
+demonstrations show the nominal robot; the operator randomizes the layout itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from coordex.motion.ik import ArmIkCfg
+from coordex.scene import SceneCfg
+from coordex_tasks.robots import (
+  G1_RIGHT_ARM_JOINTS,
+  WUJI_FINGER_NAMES,
+  WUJI_FINGERTIP_SITES,
+  WUJI_JOINT_NAMES,
+  fingertip_contact_sensors,
+)
+from coordex_tasks.velocity.g1_wuji_env_cfg import G1WujiVelocityCfg
+
+PALM_BODY = "robot/right_palm_link"
+
+SIDE_GRASP_QUAT = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
+"""Palm orientation of a side grasp of an upright cylinder: palm normal (+x palm) along world +x,
+thumb up (+y palm = world +z), fingers along world -y."""
+PALM_SURFACE = 0.0131
+"""Palm-frame x of the palm box face (PALM_BOX centre + half size) [m]."""
+CLOSED_GRASP = {
+  "right_finger[2-5]_joint1": 1.2, "right_finger[2-5]_joint2": 0.0,
+  "right_finger[2-5]_joint3": 1.3, "right_finger[2-5]_joint4": 1.2,
+  "right_finger1_joint1": 1.2, "right_finger1_joint2": 0.6, "right_finger1_joint3": 1.0, "right_finger1_joint4": 1.0,
+}
+"""Finger targets of a power grasp on a 6.5 cm cylinder: they lie past the surface, so each servo
+presses with up to its force limit (the fingers stop on the object)."""
+
+
+def recording_env_cfg(scene: SceneCfg, object_body: str, num_envs: int, episode_length_s: float) -> G1WujiVelocityCfg:
+  """G1WujiVelocity in `scene`, with fingertip sensors against `object_body` and external commands."""
+  cfg = G1WujiVelocityCfg()
+  base = cfg.scene
+  cfg.scene = dataclasses.replace(
+    scene, num_envs=num_envs,
+    contact_sensors=(*base.contact_sensors, *scene.contact_sensors, *fingertip_contact_sensors(object_body)),
+  )
+  cfg.episode_length_s = episode_length_s
+  cfg.commands.base_velocity.external = True
+  cfg.commands.arm_targets.external = True
+  cfg.commands.finger_targets.external = True
+  for name in ("link_mass", "torso_com", "pd_gains", "encoder_offset", "foot_friction", "push_robot", "reset_base",
+               "reset_joints"):
+    setattr(cfg.events, name, None)
+  cfg.sim.per_world_fields = ()
+  cfg.cpu_num_envs = num_envs
+  return cfg
+
+
+def right_arm_ik() -> ArmIkCfg:
+  return ArmIkCfg(frame=PALM_BODY, joints=tuple(f"robot/{j}" for j in G1_RIGHT_ARM_JOINTS))
+
+
+def finger_pose(values: dict[str, float], open_pose: np.ndarray) -> np.ndarray:
+  """A (20,) finger target from {pattern: value} over the open pose."""
+  import re
+
+  pose = open_pose.copy()
+  for pattern, value in values.items():
+    hits = [i for i, name in enumerate(WUJI_JOINT_NAMES) if re.fullmatch(pattern, name)]
+    if not hits:
+      raise ValueError(f"finger pattern {pattern!r} matches no WUJI joint")
+    pose[hits] = value
+  return pose
+
+
+class WorldReader:
+  """Numpy reads of the worlds' state that operators need, names resolved once."""
+
+  def __init__(self, env: Any):
+    self.env = env
+    mjm = env.scene.mj_model
+    self.robot = env.scene["robot"]
+    self.palm_body = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, PALM_BODY)
+    self.tip_sites = [mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_SITE, f"robot/{s}") for s in WUJI_FINGERTIP_SITES]
+    self.tip_sensors = [env.scene.sensor(f"{finger}_tip_contact") for finger in WUJI_FINGER_NAMES]
+    self.finger_open = self.robot.nominal_joint_pos[self.robot.joint_columns(WUJI_JOINT_NAMES).index].cpu().numpy()
+
+  def root(self, entity: str = "robot") -> tuple[np.ndarray, np.ndarray]:
+    ent = self.env.scene[entity]
+    q = self.env.sim.qpos[:, ent.root_qpos_adr : ent.root_qpos_adr + 7].cpu().numpy().astype(np.float64)
+    return q[:, :3], q[:, 3:]
+
+  def palm(self) -> tuple[np.ndarray, np.ndarray]:
+    return (self.env.sim.xpos[:, self.palm_body].cpu().numpy().astype(np.float64),
+            self.env.sim.xquat[:, self.palm_body].cpu().numpy().astype(np.float64))
+
+  def tips(self) -> np.ndarray:
+    """(N, 5, 3) fingertip site positions, thumb first."""
+    return self.env.sim.site_xpos[:, self.tip_sites].cpu().numpy().astype(np.float64)
+
+  def tip_forces(self) -> np.ndarray:
+    """(N, 5) contact force magnitude of each fingertip link on the object, thumb first."""
+    data = self.env.sim.sensordata.cpu().numpy()
+    return np.stack([np.linalg.norm(data[:, s.adr + 1 : s.adr + 4], axis=1) for s in self.tip_sensors], axis=1)
+
+  def set_root(self, entity: str, world: int, pos, quat=None) -> None:
+    ent = self.env.scene[entity]
+    a = ent.root_qpos_adr
+    self.env.sim.qpos[world, a : a + 3] = self.env.sim.qpos.new_tensor(np.asarray(pos, float))
+    if quat is not None:
+      self.env.sim.qpos[world, a + 3 : a + 7] = self.env.sim.qpos.new_tensor(np.asarray(quat, float))
+
+
+def yaw_of(quat: np.ndarray) -> np.ndarray:
+  """Heading of (N, 4) wxyz quaternions [rad]."""
+  w, x, y, z = quat.T
+  return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+  return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+  out = np.zeros(4)
+  mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
+  return out
+
+
+def rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+  out = np.zeros(3)
+  mujoco.mju_rotVecQuat(out, np.asarray(vec, float), np.asarray(quat, float))
+  return out
+
+
+def to_frame(pos: np.ndarray, quat: np.ndarray, frame_pos: np.ndarray, frame_yaw: float) -> tuple[np.ndarray, np.ndarray]:
+  """A world pose expressed in a heading frame (frame_pos, yaw about world z)."""
+  inv = yaw_quat(-frame_yaw)
+  return rotate(inv, pos - frame_pos), quat_mul(inv, quat)
+
+
+def from_frame(pos: np.ndarray, quat: np.ndarray, frame_pos: np.ndarray, frame_yaw: float) -> tuple[np.ndarray, np.ndarray]:
+  q = yaw_quat(frame_yaw)
+  return frame_pos + rotate(q, pos), quat_mul(q, quat)
+
+
+def step_toward(current: np.ndarray, goal: np.ndarray, max_step: float) -> np.ndarray:
+  """Move a point toward a goal by at most max_step (a bounded-speed target)."""
+  delta = goal - current
+  dist = float(np.linalg.norm(delta))
+  return goal.copy() if dist <= max_step else current + delta * (max_step / dist)
+
+
+def slerp_toward(current: np.ndarray, goal: np.ndarray, max_angle: float) -> np.ndarray:
+  """Rotate a quaternion toward a goal by at most max_angle [rad]."""
+  if np.dot(current, goal) < 0:
+    goal = -goal
+  diff = np.zeros(3)
+  mujoco.mju_subQuat(diff, goal, current)  # goal = current * exp(diff)
+  angle = float(np.linalg.norm(diff))
+  if angle <= max_angle:
+    return goal / np.linalg.norm(goal)
+  out = current.copy()
+  mujoco.mju_quatIntegrate(out, diff / angle, max_angle)
+  return out / np.linalg.norm(out)
