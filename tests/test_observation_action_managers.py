@@ -305,3 +305,51 @@ def test_prev_action_tracks_previous_step():
   assert torch.equal(am.prev_action, torch.zeros_like(a1))
 
 
+
+
+def test_delayed_targets_reach_the_actuators_that_many_steps_late():
+  @dataclass
+  class Delayed:
+    cart: mdp.JointPositionActionCfg = term(
+      mdp.JointPositionActionCfg, entity="cartpole", joint_names=("slider",), use_default_offset=False,
+      delay_steps=(0, 2),
+    )
+
+  env = ManagerBasedRlEnv(cartpole_cfg(actions=Delayed()))
+  term_ = env.action_manager.terms["cart"]
+  term_.delay[:] = torch.tensor([0, 1, 2, 2])
+  sent = []
+  for k in range(1, 5):
+    env.step(torch.full((NUM_ENVS, 1), 0.1 * k))
+    sent.append(env.sim.ctrl[:, 0].clone())
+  sent = torch.stack(sent)  # (step, world)
+  # World 0 gets each target at once; world 1 one step later; worlds 2-3 two steps later, after
+  # sending the episode's zero-action target (here 0: no default offset) while the line fills.
+  torch.testing.assert_close(sent[:, 0], torch.tensor([0.1, 0.2, 0.3, 0.4]))
+  torch.testing.assert_close(sent[:, 1], torch.tensor([0.0, 0.1, 0.2, 0.3]))
+  torch.testing.assert_close(sent[:, 2], torch.tensor([0.0, 0.0, 0.1, 0.2]))
+  # A reset clears the line and draws a delay from the declared range.
+  env._reset_idx(torch.tensor([2]))
+  assert int(term_.delay[2]) in (0, 1, 2)
+  assert torch.all(term_._history[:, 2] == 0.0)
+  with pytest.raises(ValueError, match="delay_steps"):
+    mdp.JointPositionActionCfg(delay_steps=(2, 1))
+
+
+def test_targets_clipped_to_the_joint_range_and_the_excess_is_penalized():
+  @dataclass
+  class Bounded:
+    pole: mdp.JointPositionActionCfg = term(
+      mdp.JointPositionActionCfg, entity="cartpole", joint_names=("slider",), use_default_offset=False,
+      clip_to_joint_range=True,
+    )
+
+  env = ManagerBasedRlEnv(cartpole_cfg(actions=Bounded()))
+  term_ = env.action_manager.terms["pole"]
+  low, high = float(term_.range_low[0]), float(term_.range_high[0])
+  asked = torch.tensor([[low - 0.5], [0.5 * (low + high)], [high + 0.25], [high]])
+  env.step(asked)
+  torch.testing.assert_close(env.sim.ctrl[:, 0], asked[:, 0].clamp(low, high))
+  torch.testing.assert_close(term_.unclipped_target, asked)
+  torch.testing.assert_close(mdp.action_target_out_of_range(env, "pole"), torch.tensor([0.5, 0.0, 0.25, 0.0]))
+  torch.testing.assert_close(mdp.action_target_out_of_range_fraction(env, "pole"), torch.tensor([1.0, 0.0, 1.0, 0.0]))

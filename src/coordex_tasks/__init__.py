@@ -1,4 +1,5 @@
-"""Bundled tasks; importing this package registers them."""
+"""Bundled tasks and demonstration recipes; importing this package registers them."""
 
 from coordex_tasks import cartpole  # noqa: F401
 from coordex_tasks import velocity  # noqa: F401
+from coordex_tasks import demos  # noqa: F401

@@ -104,7 +104,7 @@ def forward_kinematics(clip: MotionClip, model: mujoco.MjModel, prefix: str = "r
     quat[t] = data.xquat[bodies]
     site_pos[t] = data.site_xpos[sites]
     for k, b in enumerate(bodies):
-      mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, b, velocity, 0)
+      mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, b, velocity, 0)
       ang[t, k] = velocity[:3]
       lin[t, k] = velocity[3:]
   strip = len(prefix)

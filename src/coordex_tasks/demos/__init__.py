@@ -1,0 +1,3 @@
+"""Scripted operators that record each task's demonstrations (`coordex-demos task=Name`)."""
+
+from coordex_tasks.demos import walkgrab  # noqa: F401  (registers the recipe)

@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from coordex.motion.demo_cfg import DemoCfg
 from coordex.motion.operator import Operator, OperatorOutput
 from coordex.motion.recorder import DemoSettings
 from coordex_tasks.demos.common import (
@@ -266,10 +267,13 @@ class WalkGrabOperator(Operator):
     self.phase_start[w] = t
 
 
-def walkgrab_settings() -> DemoSettings:
-  return DemoSettings(operator=WalkGrabOperator, ik=right_arm_ik(), objects=("bottle",))
+@dataclasses.dataclass
+class WalkGrabDemoCfg(DemoCfg, demo="WalkGrab"):
+  """Walk past the side table, grasp the bottle while walking, carry it past x = 2 m."""
 
+  def env_cfg(self, num_envs: int):
+    scene = walkgrab_scene(g1_wuji_entity(), num_envs)
+    return recording_env_cfg(scene, "bottle/body", num_envs, episode_length_s=20.0)
 
-def walkgrab_recording_cfg(num_envs: int):
-  scene = walkgrab_scene(g1_wuji_entity(), num_envs)
-  return recording_env_cfg(scene, "bottle/body", num_envs, episode_length_s=20.0)
+  def settings(self) -> DemoSettings:
+    return DemoSettings(operator=WalkGrabOperator, ik=right_arm_ik(), objects=("bottle",))

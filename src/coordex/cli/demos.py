@@ -1,0 +1,120 @@
+"""coordex-demos task=NAME [num=50] [seed=0] [out=demos/NAME] [num_worlds=8] [device=cpu]
+coordex-demos play=FILE.npz [video=clip.mp4] [frames=strip.png]
+coordex-demos list
+
+Records demonstrations with the task's scripted operator: the leg controller walks on the operator's
+velocity command while the right arm follows IK and the fingers the operator's targets. num attempts
+run in batches of num_worlds side by side; the successful ones (the task's success condition met,
+no fall) are written as reference-motion files with a report.json of every attempt. The same
+command regenerates the same set. play renders a clip headless into an mp4 and/or a frame strip.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from coordex.cli.args import split_args
+
+USAGE = __doc__
+
+
+def _positive_int(name: str, text: str) -> int:
+  try:
+    value = int(text)
+  except ValueError:
+    raise SystemExit(f"error: {name}={text!r}: expected a whole number") from None
+  if value < 1:
+    raise SystemExit(f"error: {name}={text!r}: must be at least 1")
+  return value
+
+
+def main(argv: list[str] | None = None) -> None:
+  argv = sys.argv[1:] if argv is None else argv
+  if not argv or argv[0] in ("-h", "--help"):
+    print(USAGE)
+    return
+  from coordex.motion.demo_cfg import list_demos, make_demo_cfg
+
+  if argv[0] in ("list", "--list"):
+    print("\n".join(list_demos()))
+    return
+  opts, rest = split_args(argv, {
+    "task": None, "num": "50", "seed": "0", "out": None, "num_worlds": None, "device": "cpu",
+    "play": None, "video": None, "frames": None,
+  })
+  if rest:
+    raise SystemExit(f"error: unknown arguments {rest}; coordex-demos takes task=, num=, seed=, out=, num_worlds=, "
+                     "device=, or play=, video=, frames=")
+  if opts["play"]:
+    _play(Path(opts["play"]), opts["video"], opts["frames"])
+    return
+  if not opts["task"]:
+    raise SystemExit(f"error: give task=NAME; tasks with demonstrations: {', '.join(list_demos())}")
+  try:
+    cfg = make_demo_cfg(opts["task"])
+  except KeyError as err:
+    raise SystemExit(f"error: {err.args[0]}") from None
+  num = _positive_int("num", opts["num"])
+  try:
+    seed = int(opts["seed"])
+  except ValueError:
+    raise SystemExit(f"error: seed={opts['seed']!r}: expected a whole number") from None
+  if opts["num_worlds"] is not None:
+    cfg.num_worlds = _positive_int("num_worlds", opts["num_worlds"])
+  device = opts["device"]
+  if device != "cpu" and not device.startswith("cuda"):
+    raise SystemExit(f"error: device={device!r}: expected cpu, cuda or cuda:N")
+  out = Path(opts["out"] or f"demos/{cfg.demo_name}")
+  if out.exists() and not out.is_dir():
+    raise SystemExit(f"error: out={out} is a file; give a folder for the clips")
+  if out.is_dir() and any(out.glob("*.npz")):
+    raise SystemExit(f"error: out={out} already holds clips; give an empty or new folder")
+
+  from coordex.motion.collect import collect
+
+  report = collect(cfg, num, seed, out, device=device)
+  summary = report.summary()
+  print(json.dumps(summary, indent=2))
+  print(f"{summary['clips']} of {summary['attempts']} attempts succeeded; clips and report.json in {out}")
+  if summary["clips"] == 0:
+    raise SystemExit(1)
+
+
+def _play(path: Path, video: str | None, frames: str | None) -> None:
+  from coordex.motion.clip import MotionFormatError, clip_summary, load_clip
+
+  if not video and not frames:
+    raise SystemExit("error: play= needs video=OUT.mp4 and/or frames=OUT.png to write")
+  try:
+    clip = load_clip(path)
+  except MotionFormatError as err:
+    raise SystemExit(f"error: {err}") from None
+  task = clip.meta.get("task")
+  from coordex.motion.demo_cfg import list_demos, make_demo_cfg
+
+  if task not in list_demos():
+    raise SystemExit(f"error: {path} was recorded for task {task!r}, which has no scene here; known: {list_demos()}")
+  print(f"{path}: {clip_summary(clip)}")
+  import imageio.v2 as imageio
+  import numpy as np
+  import torch
+
+  from coordex.motion.render import clip_frames
+  from coordex.scene import Scene
+
+  scene = Scene(make_demo_cfg(task).env_cfg(1).scene, torch.device("cpu"))
+  images = list(clip_frames(clip, scene, every=2))
+  if video:
+    imageio.mimwrite(video, images, fps=clip.fps // 2, codec="libx264", quality=7)
+    print(f"wrote {video} ({len(images)} frames at {clip.fps // 2} fps)")
+  if frames:
+    picks = np.linspace(0, len(images) - 1, 6).round().astype(int)
+    strip = np.concatenate([images[i][:, 80:-80] for i in picks], axis=1)
+    imageio.imwrite(frames, strip)
+    print(f"wrote {frames}")
+
+
+if __name__ == "__main__":
+  main()
