@@ -38,3 +38,28 @@ def test_shipped_g1_velocity_policy_walks_at_the_commanded_speed():
         forward.append(state.root_lin_vel_b(env, "robot")[:, 0].clone())
   mean_forward = torch.stack(forward).mean(dim=0)
   assert torch.all((mean_forward - speed).abs() < 0.2), f"forward speed {mean_forward.tolist()} against {speed} m/s"
+
+
+def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving():
+  """The G1 + WUJI leg controller tracks 0.4 m/s and 0.5 rad/s while its arms and fingers wander."""
+  checkpoint, info = load_run("checkpoint", str(POLICIES / "g1_wuji_velocity"))
+  cfg = build_task_cfg(info["task"], info["overrides"] + [
+    "device=cpu", "scene.num_envs=4", "events.push_robot=None",
+    "commands.base_velocity.lin_vel_x=[0.4,0.4]", "commands.base_velocity.lin_vel_y=[0.0,0.0]",
+    "commands.base_velocity.ang_vel_z=[0.5,0.5]", "commands.base_velocity.rel_standing_envs=0.0",
+  ])
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  obs = vec_env.get_observations()
+  forward, yaw_rate = [], []
+  with torch.inference_mode():
+    for step in range(240):  # 4 s at 60 Hz
+      obs, _, dones, _ = vec_env.step(policy(obs))
+      assert not dones.any(), f"a world fell or reset at step {step}"
+      if step >= 60:
+        forward.append(state.root_lin_vel_b(env, "robot")[:, 0].clone())
+        yaw_rate.append(state.root_ang_vel_b(env, "robot")[:, 2].clone())
+  mean_forward = torch.stack(forward).mean(dim=0)
+  mean_yaw = torch.stack(yaw_rate).mean(dim=0)
+  assert torch.all((mean_forward - 0.4).abs() < 0.15), f"forward speed {mean_forward.tolist()} against 0.4 m/s"
+  assert torch.all((mean_yaw - 0.5).abs() < 0.15), f"yaw rate {mean_yaw.tolist()} against 0.5 rad/s"

@@ -1,4 +1,4 @@
-"""coordex-demos task=NAME [num=50] [seed=0] [out=demos/NAME] [num_worlds=8] [device=cpu]
+"""coordex-demos task=NAME [num=50] [seed=0] [out=demos/NAME] [num_worlds=10] [device=cpu]
 coordex-demos play=FILE.npz [video=clip.mp4] [frames=strip.png]
 coordex-demos list
 

@@ -19,8 +19,8 @@ _DEMOS: dict[str, type[DemoCfg]] = {}
 class DemoCfg(abc.ABC):
   leg_policy: str = "policies/g1_wuji_velocity"
   """Run folder of the leg controller, relative to the assets folder (or an absolute path)."""
-  num_worlds: int = 8
-  """Worlds recorded side by side."""
+  num_worlds: int = 10
+  """Worlds recorded side by side (a set is reproduced with the same num_worlds, seed and num)."""
 
   demo_name = ""  # set by registration
 
