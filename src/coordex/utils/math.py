@@ -24,6 +24,29 @@ def quat_apply_inverse(q_wxyz: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
   return roma.quat_action(roma.quat_conjugation(to_xyzw(q_wxyz)), v, is_normalized=True)
 
 
+def quat_apply(q_wxyz: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+  """Rotate v by q (body -> world)."""
+  return roma.quat_action(to_xyzw(q_wxyz), v, is_normalized=True)
+
+
+def quat_conjugate(q_wxyz: torch.Tensor) -> torch.Tensor:
+  return torch.cat([q_wxyz[..., :1], -q_wxyz[..., 1:]], dim=-1)
+
+
+def yaw_quat(q_wxyz: torch.Tensor) -> torch.Tensor:
+  """The heading part of q: the rotation about world z by q's yaw angle."""
+  w, x, y, z = q_wxyz.unbind(-1)
+  yaw = torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+  zero = torch.zeros_like(yaw)
+  return torch.stack([torch.cos(yaw / 2), zero, zero, torch.sin(yaw / 2)], dim=-1)
+
+
+def quat_angle(a_wxyz: torch.Tensor, b_wxyz: torch.Tensor) -> torch.Tensor:
+  """Angle [rad] of the rotation between a and b (0..pi)."""
+  dot = torch.sum(a_wxyz * b_wxyz, dim=-1).abs().clamp(max=1.0)
+  return 2.0 * torch.acos(dot)
+
+
 def quat_mul(a_wxyz: torch.Tensor, b_wxyz: torch.Tensor) -> torch.Tensor:
   return to_wxyz(roma.quat_product(to_xyzw(a_wxyz), to_xyzw(b_wxyz)))
 
