@@ -31,6 +31,7 @@ FILES = tuple(str(p) for p in sorted(CLIPS.glob("*.npz"))[:2])
 class Commands(G1WujiVelocityCommands):
   motion: mdp.MotionCommandCfg = term(
     mdp.MotionCommandCfg, motions=FILES, body_names=TRACKED, anchor_body="torso_link", command_joints=G1_JOINT_NAMES,
+    objects=("bottle",),
   )
 
 

@@ -36,7 +36,8 @@ class MotionCommand(CommandTerm):
       raise ValueError(f"anchor_body {cfg.anchor_body!r} must be one of body_names {list(cfg.body_names)}")
     ent = env.scene[cfg.entity]
     fps = round(1.0 / env.step_dt)
-    self.library = MotionLibrary(cfg.motions, env.scene, cfg.body_names, fps, env.device, prefix=f"{cfg.entity}/")
+    self.library = MotionLibrary(cfg.motions, env.scene, cfg.body_names, fps, env.device, prefix=f"{cfg.entity}/",
+                                 objects=tuple(cfg.objects))
     self._entity = ent
     self.body_ids = ent.body_index(tuple(cfg.body_names))
     self.anchor = list(cfg.body_names).index(cfg.anchor_body)
@@ -97,6 +98,15 @@ class MotionCommand(CommandTerm):
   @property
   def robot_body_quat_w(self) -> torch.Tensor:
     return self.env.sim.xquat[:, self.body_ids]
+
+  def body_columns(self, names: tuple[str, ...] | None) -> list[int]:
+    """Columns of the tracked bodies `names` (None: all of them)."""
+    if names is None:
+      return list(range(len(self.cfg.body_names)))
+    unknown = [n for n in names if n not in self.cfg.body_names]
+    if unknown:
+      raise ValueError(f"bodies {unknown} are not tracked by the motion command; tracked: {list(self.cfg.body_names)}")
+    return [list(self.cfg.body_names).index(n) for n in names]
 
   def relative_targets(self) -> tuple[torch.Tensor, torch.Tensor]:
     """(N, B, 3) positions and (N, B, 4) orientations of the reference bodies moved onto the robot's anchor."""
@@ -183,6 +193,8 @@ class MotionCommandCfg(CommandTermCfg):
   motions: str | tuple[str, ...] = ""
   """A folder of reference-motion files, or a tuple of files."""
   entity: str = "robot"
+  objects: tuple[str, ...] = ()
+  """Scene objects whose recorded state reset_to_motion writes with the robot's."""
   anchor_body: str = "torso_link"
   """Body whose pose the relative targets are anchored to (one of body_names)."""
   body_names: tuple[str, ...] = field(default_factory=tuple)

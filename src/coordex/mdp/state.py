@@ -91,3 +91,29 @@ def default_joint_pos(env: Any, entity: str, joint_names: tuple[str, ...] | None
   """The per-world default pose of the selected joints (what actions and observations are relative to)."""
   ent = env.scene[entity]
   return ent.default_joint_pos[:, ent.joint_columns(joint_names).index]
+
+
+def body_velocity_w(env: Any, body_ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+  """(N, B, 3) world-frame linear velocity at each body's origin and (N, B, 3) angular velocity.
+
+  MuJoCo's cvel is the spatial velocity (angular; linear) of the point at the subtree centre of mass of
+  the body's root, moving with the body: the origin's velocity is lin + w x (origin - that point).
+  """
+  key = ("body_velocity_w", body_ids.data_ptr(), body_ids.numel())
+
+  def compute():
+    root = _root_ids(env)[body_ids]
+    cvel = env.sim.cvel[:, body_ids]
+    ang, lin = cvel[..., :3], cvel[..., 3:]
+    offset = env.sim.xpos[:, body_ids] - env.sim.subtree_com[:, root]
+    return lin + torch.linalg.cross(ang, offset, dim=-1), ang
+
+  return _cached(env, key, compute)
+
+
+def _root_ids(env: Any) -> torch.Tensor:
+  table = getattr(env.scene, "_body_root_ids", None)
+  if table is None:
+    table = torch.as_tensor(env.scene.mj_model.body_rootid, dtype=torch.long, device=env.device)
+    env.scene._body_root_ids = table
+  return table

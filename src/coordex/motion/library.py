@@ -35,22 +35,22 @@ class MotionLibrary:
   """Reference tables (frames of all clips, on `device`) for the robot entity of a scene.
 
   joint_pos/joint_vel (F, J) in the robot entity's joint order; root_* (F, 3|4) of the pelvis;
-  body_* (F, B, 3|4) of `body_names`; objects[name] the root pose/velocity and joints of each object
-  the clips share.
+  body_* (F, B, 3|4) of `body_names`; objects[name] the root pose/velocity and joints of each of
+  `objects` (what reset_to_motion replays with the robot; a body-tracking env leaves them out).
   """
 
-  def __init__(self, source, scene, body_names: tuple[str, ...], fps: int, device: torch.device, prefix: str = "robot/"):
+  def __init__(self, source, scene, body_names: tuple[str, ...], fps: int, device: torch.device, prefix: str = "robot/",
+               objects: tuple[str, ...] = ()):
     robot = scene[prefix.rstrip("/")]
     self.files = motion_files(source)
     clips = [load_clip(f, fps=fps, joint_names=tuple(robot.joint_names)) for f in self.files]
-    objects = set(clips[0].objects)
     for f, clip in zip(self.files, clips):
-      if set(clip.objects) != objects:
-        raise MotionFormatError(f"{f}: holds objects {sorted(clip.objects)}, the first clip {sorted(objects)}; "
-                                "a library's clips must share their objects")
+      lacking = [o for o in objects if o not in clip.objects]
+      if lacking:
+        raise MotionFormatError(f"{f}: has no object {lacking[0]!r} to replay; the clip's objects: {list(clip.objects)}")
     missing = [o for o in objects if o not in scene.entities]
     if missing:
-      raise MotionFormatError(f"{self.files[0]}: objects {missing} are not in the env's scene {list(scene.entities)}")
+      raise MotionFormatError(f"objects {missing} to replay are not in the env's scene {list(scene.entities)}")
     self.fps = fps
     self.body_names = tuple(body_names)
     self.clip_length = torch.tensor([c.num_frames for c in clips], device=device)
@@ -72,7 +72,7 @@ class MotionLibrary:
     self.body_lin_vel_w = cat([k.body_lin_vel_w[:, cols] for k in kins])
     self.body_ang_vel_w = cat([k.body_ang_vel_w[:, cols] for k in kins])
     self.objects: dict[str, dict[str, torch.Tensor]] = {}
-    for name in sorted(objects):
+    for name in objects:
       motions = [c.objects[name] for c in clips]
       table = {"joint_pos": cat([m.joint_pos for m in motions]), "joint_vel": cat([m.joint_vel for m in motions])}
       if motions[0].root is not None:
