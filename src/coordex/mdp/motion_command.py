@@ -191,7 +191,8 @@ class MotionCommandCfg(CommandTermCfg):
   resampling_time_range: tuple[float, float] = (1.0e9, 1.0e9)
   """Unused: starts are drawn at resets, clips end episodes."""
   motions: str | tuple[str, ...] = ""
-  """A folder of reference-motion files, or a tuple of files."""
+  """A folder of reference-motion files, or a tuple of files; relative paths not found from the working
+  folder are looked up under assets/ ('demos/walkgrab' is the shipped WalkGrab set)."""
   entity: str = "robot"
   objects: tuple[str, ...] = ()
   """Scene objects whose recorded state reset_to_motion writes with the robot's."""

@@ -15,17 +15,29 @@ from coordex.motion.clip import MotionClip, MotionFormatError, load_clip
 from coordex.motion.kinematics import forward_kinematics
 
 
+def _resolve(path: str | Path) -> Path:
+  """A path as given, or, if it is relative and not there, under the package's assets folder."""
+  from coordex.assets import assets_dir
+
+  path = Path(path)
+  if path.is_absolute() or path.exists():
+    return path
+  packaged = assets_dir() / path
+  return packaged if packaged.exists() else path
+
+
 def motion_files(source: str | Path | tuple[str, ...] | list[str]) -> list[Path]:
-  """A folder of .npz clips, one file, or a list of files; refuses an empty selection."""
+  """A folder of .npz clips, one file, or a list of files; refuses an empty selection. Relative paths
+  that do not exist from the working folder are looked up under assets/ (e.g. 'demos/walkgrab')."""
   if isinstance(source, (str, Path)):
-    path = Path(source)
+    path = _resolve(source)
     if path.is_dir():
       files = sorted(path.glob("*.npz"))
       if not files:
         raise MotionFormatError(f"{path}: no .npz reference-motion files in this folder")
       return files
     return [path]
-  files = [Path(p) for p in source]
+  files = [_resolve(p) for p in source]
   if not files:
     raise MotionFormatError("no reference-motion files given")
   return files

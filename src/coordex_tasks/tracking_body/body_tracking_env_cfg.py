@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from coordex import mdp
-from coordex.assets import assets_dir
 from coordex.envs import TaskCfg
 from coordex.managers import (
   EventTermCfg,
@@ -53,10 +52,6 @@ VELOCITY_RANGE = {"x": (-0.5, 0.5), "y": (-0.5, 0.5), "z": (-0.2, 0.2), "roll": 
                   "yaw": (-0.78, 0.78)}
 
 
-def default_motions() -> str:
-  return str(assets_dir() / "demos" / "walkgrab")
-
-
 def body_tracking_scene() -> SceneCfg:
   return SceneCfg(
     num_envs=4096, entities={"robot": g1_wuji_entity()},
@@ -68,7 +63,7 @@ def body_tracking_scene() -> SceneCfg:
 @dataclass
 class BodyTrackingCommands:
   motion: mdp.MotionCommandCfg = term(
-    mdp.MotionCommandCfg, motions=default_motions(),
+    mdp.MotionCommandCfg, motions="demos/walkgrab",
     body_names=TRACKED_BODIES + HAND_KEYPOINTS, anchor_body="torso_link", command_joints=G1_JOINT_NAMES,
   )
 
