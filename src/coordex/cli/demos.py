@@ -1,5 +1,6 @@
 """coordex-demos task=NAME [num=50] [seed=0] [out=demos/NAME] [num_worlds=10] [device=cpu]
 coordex-demos play=FILE.npz [video=clip.mp4] [frames=strip.png]
+coordex-demos hand_library=OUT [source=demos/walkgrab] [seed=0] [synthetic=40]
 coordex-demos list
 
 Records demonstrations with the task's scripted operator: the leg controller walks on the operator's
@@ -7,6 +8,8 @@ velocity command while the right arm follows IK and the fingers the operator's t
 run in batches of num_worlds side by side; the successful ones (the task's success condition met,
 no fall) are written as reference-motion files with a report.json of every attempt. The same
 command regenerates the same set. play renders a clip headless into an mp4 and/or a frame strip.
+hand_library writes the floating WUJI hand's motion library (palm and fingers of every demonstration
+at three speeds, plus synthetic grasp, release, pre-shape and pinch motions) into OUT.
 """
 
 from __future__ import annotations
@@ -42,13 +45,16 @@ def main(argv: list[str] | None = None) -> None:
     return
   opts, rest = split_args(argv, {
     "task": None, "num": "50", "seed": "0", "out": None, "num_worlds": None, "device": "cpu",
-    "play": None, "video": None, "frames": None,
+    "play": None, "video": None, "frames": None, "hand_library": None, "source": "demos/walkgrab", "synthetic": "40",
   })
   if rest:
     raise SystemExit(f"error: unknown arguments {rest}; coordex-demos takes task=, num=, seed=, out=, num_worlds=, "
                      "device=, or play=, video=, frames=")
   if opts["play"]:
     _play(Path(opts["play"]), opts["video"], opts["frames"])
+    return
+  if opts["hand_library"]:
+    _hand_library(Path(opts["hand_library"]), opts["source"], opts["seed"], opts["synthetic"])
     return
   if not opts["task"]:
     raise SystemExit(f"error: give task=NAME; tasks with demonstrations: {', '.join(list_demos())}")
@@ -80,6 +86,30 @@ def main(argv: list[str] | None = None) -> None:
   print(f"{summary['clips']} of {summary['attempts']} attempts succeeded; clips and report.json in {out}")
   if summary["clips"] == 0:
     raise SystemExit(1)
+
+
+def _hand_library(out: Path, source: str, seed_text: str, synthetic_text: str) -> None:
+  try:
+    seed = int(seed_text)
+    synthetic = int(synthetic_text)
+  except ValueError:
+    raise SystemExit(f"error: seed={seed_text!r} and synthetic={synthetic_text!r} must be whole numbers") from None
+  if synthetic < 0:
+    raise SystemExit(f"error: synthetic={synthetic}: must be 0 or more")
+  if out.is_dir() and any(out.glob("*.npz")):
+    raise SystemExit(f"error: hand_library={out} already holds clips; give an empty or new folder")
+  from coordex.motion.clip import MotionFormatError
+  from coordex.motion.library import motion_files
+
+  try:
+    motion_files(source)
+  except MotionFormatError as err:
+    raise SystemExit(f"error: source={source}: {err}") from None
+  from coordex_tasks.tracking_hand.hand_library import build_hand_library
+
+  summary = build_hand_library(source, out, seed=seed, synthetic=synthetic)
+  print(f"{summary['clips']} hand clips ({summary['from_demonstrations']} from demonstrations, "
+        f"{summary['synthetic']} synthetic), {summary['seconds']:.0f} s, in {out}")
 
 
 def _play(path: Path, video: str | None, frames: str | None) -> None:
