@@ -37,9 +37,11 @@ class MotionCommand(CommandTerm):
     ent = env.scene[cfg.entity]
     fps = round(1.0 / env.step_dt)
     self.library = MotionLibrary(cfg.motions, env.scene, cfg.body_names, fps, env.device, prefix=f"{cfg.entity}/",
-                                 objects=tuple(cfg.objects))
+                                 objects=tuple(cfg.objects), site_names=tuple(cfg.site_names))
     self._entity = ent
-    self.body_ids = ent.body_index(tuple(cfg.body_names))
+    # Exact names, kept in the config's order: the library's columns follow that order too.
+    self.body_ids = ent.body_ids[_positions(cfg.body_names, ent.body_names, "body", ent.name)]
+    self.site_ids = ent.site_ids[_positions(cfg.site_names, ent.site_names, "site", ent.name)]
     self.anchor = list(cfg.body_names).index(cfg.anchor_body)
     cmd_cols, _ = ent.find_joints(cfg.command_joints)
     self._cmd_cols = torch.tensor(cmd_cols, device=env.device)
@@ -90,6 +92,14 @@ class MotionCommand(CommandTerm):
   @property
   def ref_body_ang_vel_w(self) -> torch.Tensor:
     return self.library.body_ang_vel_w[self.rows]
+
+  @property
+  def ref_site_pos_w(self) -> torch.Tensor:
+    return self.library.site_pos_w[self.rows]
+
+  @property
+  def robot_site_pos_w(self) -> torch.Tensor:
+    return self.env.sim.site_xpos[:, self.site_ids]
 
   @property
   def robot_body_pos_w(self) -> torch.Tensor:
@@ -165,7 +175,10 @@ class MotionCommand(CommandTerm):
 
   def update(self, dt: float) -> None:
     lib = self.library
-    self.frame.copy_(torch.minimum(self.frame + 1, lib.clip_length[self.clip] - 1))
+    # Commands advance after the step's resets: a world reset in this step shows its start frame
+    # (the state reset_to_motion wrote), not the one after it.
+    advance = (self.env.episode_length_buf > 0).long()
+    self.frame.copy_(torch.minimum(self.frame + advance, lib.clip_length[self.clip] - 1))
     alpha = self.cfg.failure_alpha
     self.bin_failures.mul_(1 - alpha).add_(alpha * self._step_failures)
     self._step_failures.zero_()
@@ -200,6 +213,8 @@ class MotionCommandCfg(CommandTermCfg):
   """Body whose pose the relative targets are anchored to (one of body_names)."""
   body_names: tuple[str, ...] = field(default_factory=tuple)
   """Tracked bodies, exact names."""
+  site_names: tuple[str, ...] = field(default_factory=tuple)
+  """Tracked sites (keypoints such as fingertips), exact names."""
   command_joints: tuple[str, ...] = (".*",)
   """Joints whose reference position and velocity form the command."""
   bin_s: float = 1.0
@@ -208,6 +223,13 @@ class MotionCommandCfg(CommandTermCfg):
   """Per-step weight of new failures in the bins' moving average."""
   uniform_ratio: float = 0.1
   """Share of the sampling weight spread evenly over all bins."""
+
+
+def _positions(wanted: tuple[str, ...], names: list[str], kind: str, entity: str) -> list[int]:
+  unknown = [n for n in wanted if n not in names]
+  if unknown:
+    raise ValueError(f"{kind}s {unknown} are not in entity {entity!r}; its {kind}s: {names}")
+  return [names.index(n) for n in wanted]
 
 
 def motion_ended(env: Any, command: str = "motion") -> torch.Tensor:

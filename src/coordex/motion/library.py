@@ -47,12 +47,12 @@ class MotionLibrary:
   """Reference tables (frames of all clips, on `device`) for the robot entity of a scene.
 
   joint_pos/joint_vel (F, J) in the robot entity's joint order; root_* (F, 3|4) of the pelvis;
-  body_* (F, B, 3|4) of `body_names`; objects[name] the root pose/velocity and joints of each of
+  body_* (F, B, 3|4) of `body_names`; site_pos_w (F, S, 3) of `site_names`; objects[name] the root pose/velocity and joints of each of
   `objects` (what reset_to_motion replays with the robot; a body-tracking env leaves them out).
   """
 
   def __init__(self, source, scene, body_names: tuple[str, ...], fps: int, device: torch.device, prefix: str = "robot/",
-               objects: tuple[str, ...] = ()):
+               objects: tuple[str, ...] = (), site_names: tuple[str, ...] = ()):
     robot = scene[prefix.rstrip("/")]
     self.files = motion_files(source)
     clips = [load_clip(f, fps=fps, joint_names=tuple(robot.joint_names)) for f in self.files]
@@ -83,6 +83,9 @@ class MotionLibrary:
     self.body_quat_w = cat([k.body_quat_w[:, cols] for k in kins])
     self.body_lin_vel_w = cat([k.body_lin_vel_w[:, cols] for k in kins])
     self.body_ang_vel_w = cat([k.body_ang_vel_w[:, cols] for k in kins])
+    site_cols = [kins[0].site(name) for name in site_names]
+    self.site_names = tuple(site_names)
+    self.site_pos_w = cat([k.site_pos_w[:, site_cols] for k in kins])
     self.objects: dict[str, dict[str, torch.Tensor]] = {}
     for name in objects:
       motions = [c.objects[name] for c in clips]

@@ -1,0 +1,83 @@
+"""HandTracking on the cpu: the wrist follows the reference, exact init scores full tracking, the
+group terminations wait out the warm-up and tighten, and the task trains end to end."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import torch
+
+from coordex.envs import ManagerBasedRlEnv, make_task_cfg
+from coordex.mdp import hand_tracking as hand
+from coordex.train.runner import train
+from coordex_tasks.tracking_hand.hand_library import build_hand_library
+from coordex_tasks.tracking_hand.hand_tracking_env_cfg import KEYPOINTS
+
+DEMO = sorted((Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab").glob("*.npz"))[0]
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory) -> Path:
+  out = tmp_path_factory.mktemp("hand")
+  build_hand_library(DEMO, out, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
+  return out
+
+
+def _cfg(library: Path, num_envs: int = 2):
+  cfg = make_task_cfg("HandTracking")
+  cfg.device = "cpu"
+  cfg.scene.num_envs = num_envs
+  cfg.commands.motion.motions = str(library)
+  return cfg
+
+
+@pytest.fixture(scope="module")
+def env(library) -> ManagerBasedRlEnv:
+  cfg = _cfg(library)
+  cfg.events.reference_state.params = {"command": "motion"}  # exact
+  return ManagerBasedRlEnv(cfg)
+
+
+def test_exact_init_tracks_every_keypoint_and_the_wrist_follows_the_reference(env):
+  env.reset(seed=0)
+  ref, robot = hand.keypoints(env, KEYPOINTS)
+  assert torch.linalg.norm(ref - robot, dim=-1).max() < 1e-5
+  for name in ("thumb_tip", "index_tip", "level1", "level2"):
+    cfg = getattr(env.cfg.rewards, name)
+    torch.testing.assert_close(cfg.func(env, **cfg.params), torch.ones(2), atol=1e-3, rtol=0)
+  assert env.observation_manager.group_dims == {"actor": 186, "critic": 249}
+  zero = torch.zeros(env.num_envs, env.action_manager.action_dim)
+  for _ in range(30):
+    env.step(zero)
+    ref, robot = hand.keypoints(env, ("right_palm_link",))
+    assert torch.linalg.norm(ref - robot, dim=-1).max() < 1e-3  # the kinematic wrist lands on each frame
+
+
+def test_group_error_waits_for_the_warmup_and_tightens(env):
+  term = env.termination_manager
+  check = next(t for t in term.terms if t.name == "keypoint_error")
+  instance = check._instance
+  assert float(instance.scale(128000.0)) == pytest.approx(1.0, abs=1e-3) or instance.count > 0
+  instance.count.fill_(128000.0)
+  assert float(instance.scale(128000.0)) == pytest.approx(0.7 + 0.3 * math.exp(-5.0))
+  env.reset(seed=1)
+  robot = env.scene["robot"]
+  env.sim.qpos[:, robot.joint_qpos_adr[:4]] += 0.8  # bend the thumb far off the reference
+  env.sim.forward()
+  env.state_cache.clear()
+  groups = env.cfg.terminations.keypoint_error.params["groups"]
+  env.episode_length_buf[:] = 5
+  assert not instance(env, groups=groups, warmup=20).any()
+  env.episode_length_buf[:] = 25
+  assert instance(env, groups=groups, warmup=20).all()
+
+
+def test_hand_tracking_trains_end_to_end_on_the_cpu(library, tmp_path):
+  cfg = _cfg(library, num_envs=4)
+  cfg.agent.max_iterations = 2
+  cfg.agent.num_steps_per_env = 8
+  run = train(cfg, [], log_root=tmp_path, export_onnx=False)
+  saved = torch.load(run / "model_1.pt", weights_only=False)
+  assert saved["actor_state_dict"]["mlp.0.weight"].shape == (1024, 186)
