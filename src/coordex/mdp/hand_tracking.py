@@ -15,7 +15,7 @@ import torch
 from coordex.managers.action_manager import ActionTerm, ActionTermCfg
 from coordex.mdp import state
 from coordex.mdp.motion_command import MotionCommand
-from coordex.utils.math import quat_apply, quat_conjugate, quat_mul
+from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, rotmat_first_two_columns
 
 
 def _cmd(env: Any, command: str) -> MotionCommand:
@@ -73,9 +73,7 @@ def reference_wrist_in_wrist(env: Any, command: str = "motion") -> torch.Tensor:
   inv = quat_conjugate(quat)
   rel_pos = quat_apply(inv, lib.root_pos[rows] - pos)
   rel = quat_mul(inv, lib.root_quat[rows])
-  x = quat_apply(rel, torch.tensor([1.0, 0.0, 0.0], device=env.device).expand(env.num_envs, 3))
-  y = quat_apply(rel, torch.tensor([0.0, 1.0, 0.0], device=env.device).expand(env.num_envs, 3))
-  return torch.cat([rel_pos, x, y], dim=1)
+  return torch.cat([rel_pos, rotmat_first_two_columns(rel)], dim=1)
 
 
 def wrist_velocity_b(env: Any, entity: str = "robot") -> torch.Tensor:

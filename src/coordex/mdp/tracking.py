@@ -14,19 +14,18 @@ import torch
 from coordex.managers.action_manager import ActionTerm, ActionTermCfg
 from coordex.mdp import state
 from coordex.mdp.motion_command import MotionCommand
-from coordex.utils.math import quat_angle, quat_apply, quat_conjugate, quat_mul
-
-_GRAVITY = (0.0, 0.0, -1.0)
+from coordex.utils.math import (
+  gravity_z_in_frame,
+  quat_angle,
+  quat_apply,
+  quat_conjugate,
+  quat_mul,
+  rotmat_first_two_columns,
+)
 
 
 def _cmd(env: Any, command: str) -> MotionCommand:
   return env.command_manager.terms[command]
-
-
-def _rotmat_first_two_columns(q: torch.Tensor) -> torch.Tensor:
-  x = quat_apply(q, torch.tensor([1.0, 0.0, 0.0], device=q.device).expand(q.shape[:-1] + (3,)))
-  y = quat_apply(q, torch.tensor([0.0, 1.0, 0.0], device=q.device).expand(q.shape[:-1] + (3,)))
-  return torch.cat([x, y], dim=-1)
 
 
 # -- observations ----------------------------------------------------------------------------------
@@ -41,7 +40,7 @@ def motion_anchor_ori_b(env: Any, command: str = "motion") -> torch.Tensor:
   """Reference anchor orientation in the robot anchor's frame: first two rotation-matrix columns (6)."""
   c = _cmd(env, command)
   relative = quat_mul(quat_conjugate(c.robot_body_quat_w[:, c.anchor]), c.ref_body_quat_w[:, c.anchor])
-  return _rotmat_first_two_columns(relative)
+  return rotmat_first_two_columns(relative)
 
 
 def robot_body_pos_b(env: Any, command: str = "motion") -> torch.Tensor:
@@ -57,7 +56,7 @@ def robot_body_ori_b(env: Any, command: str = "motion") -> torch.Tensor:
   c = _cmd(env, command)
   quat = c.robot_body_quat_w
   inv = quat_conjugate(quat[:, c.anchor])[:, None].expand(-1, quat.shape[1], -1)
-  return _rotmat_first_two_columns(quat_mul(inv, quat)).flatten(1)
+  return rotmat_first_two_columns(quat_mul(inv, quat)).flatten(1)
 
 
 def body_velocity_error(env: Any, command: str = "motion") -> torch.Tensor:
@@ -140,9 +139,8 @@ def anchor_height_error(env: Any, threshold: float, command: str = "motion") -> 
 def anchor_gravity_error(env: Any, threshold: float, command: str = "motion") -> torch.Tensor:
   """|z of gravity in the reference anchor frame - z in the robot anchor frame| above threshold."""
   c = _cmd(env, command)
-  g = torch.tensor(_GRAVITY, device=env.device).expand(env.num_envs, 3)
-  ref = quat_apply(quat_conjugate(c.ref_body_quat_w[:, c.anchor]), g)[:, 2]
-  robot = quat_apply(quat_conjugate(c.robot_body_quat_w[:, c.anchor]), g)[:, 2]
+  ref = gravity_z_in_frame(c.ref_body_quat_w[:, c.anchor])
+  robot = gravity_z_in_frame(c.robot_body_quat_w[:, c.anchor])
   return torch.abs(ref - robot) > threshold
 
 

@@ -47,6 +47,22 @@ def quat_angle(a_wxyz: torch.Tensor, b_wxyz: torch.Tensor) -> torch.Tensor:
   return 2.0 * torch.acos(dot)
 
 
+def rotmat_first_two_columns(q_wxyz: torch.Tensor) -> torch.Tensor:
+  """The first two columns of q's rotation matrix, (..., 6), in closed form (no constant tensors, so
+  it records into a CUDA graph)."""
+  w, x, y, z = q_wxyz.unbind(-1)
+  return torch.stack([
+    1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y),
+    2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x),
+  ], dim=-1)
+
+
+def gravity_z_in_frame(q_wxyz: torch.Tensor) -> torch.Tensor:
+  """z of the unit gravity direction (0, 0, -1) expressed in the frame q: -R[2, 2]."""
+  _, x, y, _ = q_wxyz.unbind(-1)
+  return -(1 - 2 * (x * x + y * y))
+
+
 def quat_mul(a_wxyz: torch.Tensor, b_wxyz: torch.Tensor) -> torch.Tensor:
   return to_wxyz(roma.quat_product(to_xyzw(a_wxyz), to_xyzw(b_wxyz)))
 
