@@ -34,8 +34,14 @@ def env() -> ManagerBasedRlEnv:
   return ManagerBasedRlEnv(cfg)
 
 
+def _show_written_frame(env) -> None:
+  # After a reset the command shows the frame after the written one (the next step's target).
+  env.command_manager.terms["motion"].frame -= 1
+
+
 def test_exact_reference_state_scores_full_tracking(env):
   env.reset(seed=1)
+  _show_written_frame(env)
   cmd = env.command_manager.terms["motion"]
   lin, ang = state.body_velocity_w(env, cmd.body_ids)
   torch.testing.assert_close(lin, cmd.ref_body_lin_vel_w, atol=1e-4, rtol=0)
@@ -50,6 +56,7 @@ def test_exact_reference_state_scores_full_tracking(env):
 
 def test_terms_respond_to_the_error_they_measure(env):
   env.reset(seed=2)
+  _show_written_frame(env)
   cmd = env.command_manager.terms["motion"]
   robot = env.scene["robot"]
   a = robot.root_qpos_adr

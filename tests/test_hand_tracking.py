@@ -40,18 +40,31 @@ def env(library) -> ManagerBasedRlEnv:
   return ManagerBasedRlEnv(cfg)
 
 
+def _behind(env, names):
+  """Keypoints against the frame one behind the command's: the target of the step just taken (the
+  command advanced after it) or, right after a reset, the written frame."""
+  cmd = env.command_manager.terms["motion"]
+  cmd.frame -= 1
+  out = hand.keypoints(env, names)
+  cmd.frame += 1
+  return out
+
+
 def test_exact_init_tracks_every_keypoint_and_the_wrist_follows_the_reference(env):
   env.reset(seed=0)
-  ref, robot = hand.keypoints(env, KEYPOINTS)
+  ref, robot = _behind(env, KEYPOINTS)
   assert torch.linalg.norm(ref - robot, dim=-1).max() < 1e-5
+  cmd = env.command_manager.terms["motion"]
+  cmd.frame -= 1
   for name in ("thumb_tip", "index_tip", "level1", "level2"):
     cfg = getattr(env.cfg.rewards, name)
     torch.testing.assert_close(cfg.func(env, **cfg.params), torch.ones(2), atol=1e-3, rtol=0)
+  cmd.frame += 1
   assert env.observation_manager.group_dims == {"actor": 186, "critic": 249}
   zero = torch.zeros(env.num_envs, env.action_manager.action_dim)
   for _ in range(30):
     env.step(zero)
-    ref, robot = hand.keypoints(env, ("right_palm_link",))
+    ref, robot = _behind(env, ("right_palm_link",))
     assert torch.linalg.norm(ref - robot, dim=-1).max() < 1e-3  # the kinematic wrist lands on each frame
 
 
@@ -81,3 +94,13 @@ def test_hand_tracking_trains_end_to_end_on_the_cpu(library, tmp_path):
   run = train(cfg, [], log_root=tmp_path, export_onnx=False)
   saved = torch.load(run / "model_1.pt", weights_only=False)
   assert saved["actor_state_dict"]["mlp.0.weight"].shape == (1024, 186)
+  # coordex-eval reports the keypoint errors per episode, in millimetres.
+  from coordex.train.checkpoint import read_run_info
+  from coordex.train.evaluate import evaluate
+
+  cfg.episode_length_s = 0.5
+  result = evaluate(cfg, run / "model_1.pt", read_run_info(run / "model_1.pt"), episodes=4)
+  assert result.episodes >= 4
+  assert {"fingertips_mm", "thumb_tip_mm", "palm_mm", "level2_mm"} <= set(result.metrics)
+  assert 0.0 <= result.metrics["palm_mm"] < 1.0  # the wrist is kinematic: only the fingers miss
+  assert result.metrics["fingertips_mm"] > result.metrics["palm_mm"]

@@ -60,6 +60,8 @@ def env() -> ManagerBasedRlEnv:
 def test_reset_writes_the_reference_state_of_the_sampled_frame(env):
   cmd = env.command_manager.terms["motion"]
   env.reset(seed=3)
+  # The command shows the frame after the written one: the frame the robot is to reach next.
+  cmd.frame -= 1
   lib, rows = cmd.library, cmd.rows
   robot = env.scene["robot"]
   a = robot.root_qpos_adr
@@ -74,6 +76,7 @@ def test_reset_writes_the_reference_state_of_the_sampled_frame(env):
   rel_pos, rel_quat = cmd.relative_targets()
   torch.testing.assert_close(rel_pos, cmd.robot_body_pos_w, atol=1e-5, rtol=0)
   assert quat_angle(rel_quat, cmd.robot_body_quat_w).max() < 1e-3
+  cmd.frame += 1
 
 
 def test_the_reference_advances_one_frame_per_step_and_the_clip_end_ends_the_episode(env):

@@ -87,6 +87,12 @@ def keypoint_errors(env: Any, names: tuple[str, ...], command: str = "motion") -
   return (ref - robot).flatten(1)
 
 
+def keypoint_error_mm(env: Any, names: tuple[str, ...], command: str = "motion") -> torch.Tensor:
+  """Mean distance of the keypoints to their references [mm] (a metric)."""
+  ref, robot = keypoints(env, names, command)
+  return 1000.0 * torch.linalg.norm(ref - robot, dim=-1).mean(dim=1)
+
+
 # -- rewards ---------------------------------------------------------------------------------------
 def keypoint_distance_exp(env: Any, names: tuple[str, ...], k: float, command: str = "motion") -> torch.Tensor:
   """exp(-k d), d the group's mean keypoint distance [m]."""
@@ -147,10 +153,11 @@ def unstable_hand(env: Any, entity: str = "robot", max_wrist_speed: float = 100.
 
 # -- actions ---------------------------------------------------------------------------------------
 class KinematicRootAction(ActionTerm):
-  """Zero-width term: writes the reference root pose (the wrist) of the command's frame into the
-  simulation before the physics step, with the velocity that carries it to the next frame's pose in
-  one control step; the root's large armature makes it coast at that velocity through the substeps.
-  (The recorded velocity would miss the next frame by acceleration x dt^2: 8 mm on a WalkGrab grasp.)"""
+  """Zero-width term: before the physics step, writes the reference root pose (the wrist) of the frame
+  before the command's (the command shows the frame to reach by the end of the step) with the
+  velocity that carries it there in one control step; the root's large armature makes it coast at
+  that velocity through the substeps, so the wrist lands on every reference frame. (The recorded
+  velocity would miss by acceleration x dt^2: 8 mm on a WalkGrab grasp.)"""
 
   cfg: KinematicRootActionCfg
 
@@ -168,20 +175,22 @@ class KinematicRootAction(ActionTerm):
 
   def apply(self) -> None:
     c = self._command
-    ent, lib, rows = c._entity, c.library, c.rows
+    ent, lib = c._entity, c.library
     a, d = ent.root_qpos_adr, ent.root_dof_adr
-    last = c.frame >= lib.clip_length[c.clip] - 1
-    nxt = torch.where(last, rows, rows + 1)
+    # The command shows the frame to reach by the end of this step; the wrist starts from the one before.
+    target = c.rows
+    first = c.frame == 0
+    start = torch.where(first, target, target - 1)
     fps = float(lib.fps)
-    quat, quat_next = lib.root_quat[rows], lib.root_quat[nxt]
-    lin = torch.where(last[:, None], lib.root_lin_vel[rows], (lib.root_pos[nxt] - lib.root_pos[rows]) * fps)
+    quat, quat_next = lib.root_quat[start], lib.root_quat[target]
+    lin = torch.where(first[:, None], lib.root_lin_vel[start], (lib.root_pos[target] - lib.root_pos[start]) * fps)
     # Body-frame angular velocity that turns quat into quat_next in one step: 2 log(q^-1 q_next) / dt.
     delta = quat_mul(quat_conjugate(quat), quat_next)
     delta = torch.where(delta[:, :1] < 0, -delta, delta)
     half = torch.atan2(torch.linalg.norm(delta[:, 1:], dim=1, keepdim=True), delta[:, :1])
     axis = delta[:, 1:] / torch.linalg.norm(delta[:, 1:], dim=1, keepdim=True).clamp(min=1e-12)
-    ang_b = torch.where(last[:, None], quat_apply(quat_conjugate(quat), lib.root_ang_vel[rows]), 2 * half * axis * fps)
-    self.env.sim.qpos[:, a : a + 3] = lib.root_pos[rows]
+    ang_b = torch.where(first[:, None], quat_apply(quat_conjugate(quat), lib.root_ang_vel[start]), 2 * half * axis * fps)
+    self.env.sim.qpos[:, a : a + 3] = lib.root_pos[start]
     self.env.sim.qpos[:, a + 3 : a + 7] = quat
     self.env.sim.qvel[:, d : d + 3] = lin
     self.env.sim.qvel[:, d + 3 : d + 6] = ang_b

@@ -5,7 +5,9 @@ clip is cut into bins of about `bin_s` seconds, episodes that fail (not time-out
 they failed in, an exponential moving average (alpha) of those counts plus a uniform share weighs
 where the next episodes start. `reset_to_motion` (a reset event) draws the start and writes the
 reference state into the simulation before the reset's forward, so every term of the first step
-sees consistent kinematics. A clip's last frame ends the episode as a time-out (`motion_ended`).
+sees consistent kinematics; the command then shows the following frame, the one the robot is to
+reach by the end of the next step (rewards score each step's end state against it). A clip's
+last frame ends the episode as a time-out (`motion_ended`).
 
 The command (2 J) is the reference joint positions and velocities of `command_joints`. Terms read
 the reference body poses and the yaw-aligned relative targets through the term's properties:
@@ -175,8 +177,7 @@ class MotionCommand(CommandTerm):
 
   def update(self, dt: float) -> None:
     lib = self.library
-    # Commands advance after the step's resets: a world reset in this step shows its start frame
-    # (the state reset_to_motion wrote), not the one after it.
+    # A world reset in this step already shows the frame after the one reset_to_motion wrote.
     advance = (self.env.episode_length_buf > 0).long()
     self.frame.copy_(torch.minimum(self.frame + advance, lib.clip_length[self.clip] - 1))
     alpha = self.cfg.failure_alpha
@@ -253,7 +254,11 @@ def reset_to_motion(
   term: MotionCommand = env.command_manager.terms[command]
   term.sample(env_ids)
   lib, ent = term.library, term._entity
-  rows = lib.rows(term.clip[env_ids], term.frame[env_ids])
+  clip, frame = term.clip[env_ids], term.frame[env_ids]
+  rows = lib.rows(clip, frame)
+  # The command shows the frame the robot is to reach by the end of the next step: the one after the
+  # state written here (BeyondMimic's order, which rewards score the step against).
+  term.frame[env_ids] = torch.minimum(frame + 1, lib.clip_length[clip] - 1)
   n = env_ids.numel()
   qpos, qvel = env.sim.qpos, env.sim.qvel
   pose = _uniform(pose_range or {}, _POSE_KEYS, n, env.device)

@@ -24,6 +24,7 @@ from coordex import mdp
 from coordex.envs import TaskCfg
 from coordex.managers import (
   EventTermCfg,
+  MetricTermCfg,
   ObsGroupCfg,
   ObsTermCfg,
   RewardTermCfg,
@@ -135,6 +136,26 @@ class HandTrackingEvents:
   )
 
 
+def _error(names: tuple[str, ...]) -> MetricTermCfg:
+  return MetricTermCfg(func=hand.keypoint_error_mm, params={"names": names})
+
+
+@dataclass
+class HandTrackingMetrics:
+  """Per-episode mean keypoint errors [mm], as coordex-eval prints them; the completion rate (episodes
+  that reach the clip end or the time limit) is 1 - the failure rate it prints."""
+
+  fingertips_mm: MetricTermCfg = field(default_factory=lambda: _error(WUJI_FINGERTIP_SITES))
+  thumb_tip_mm: MetricTermCfg = field(default_factory=lambda: _error((THUMB,)))
+  index_tip_mm: MetricTermCfg = field(default_factory=lambda: _error((INDEX,)))
+  middle_tip_mm: MetricTermCfg = field(default_factory=lambda: _error((MIDDLE,)))
+  ring_tip_mm: MetricTermCfg = field(default_factory=lambda: _error((RING,)))
+  little_tip_mm: MetricTermCfg = field(default_factory=lambda: _error((LITTLE,)))
+  level1_mm: MetricTermCfg = field(default_factory=lambda: _error(LEVEL1))
+  level2_mm: MetricTermCfg = field(default_factory=lambda: _error(LEVEL2))
+  palm_mm: MetricTermCfg = field(default_factory=lambda: _error((WUJI_PALM_BODY,)))
+
+
 def _hand_tracking_sim() -> SimCfg:
   # Finger-on-finger contacts only; keypoint terms read poses right after a reset.
   return grasp_sim_cfg(nconmax=32, njmax=128, forward_on_reset=True)
@@ -160,5 +181,6 @@ class HandTrackingCfg(TaskCfg, task="HandTracking"):
   rewards: HandTrackingRewards = field(default_factory=HandTrackingRewards)
   terminations: HandTrackingTerminations = field(default_factory=HandTrackingTerminations)
   events: HandTrackingEvents = field(default_factory=HandTrackingEvents)
+  metrics: HandTrackingMetrics = field(default_factory=HandTrackingMetrics)
   agent: PpoRunnerCfg = field(default_factory=_hand_tracking_agent)
   cpu_num_envs: int = 16
