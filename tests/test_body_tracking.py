@@ -57,7 +57,6 @@ def test_exact_reference_state_scores_full_tracking(env):
 def test_terms_respond_to_the_error_they_measure(env):
   env.reset(seed=2)
   _show_written_frame(env)
-  cmd = env.command_manager.terms["motion"]
   robot = env.scene["robot"]
   a = robot.root_qpos_adr
   env.sim.qpos[:, a] += 0.3  # shift the robot 30 cm along x, not the reference

@@ -123,7 +123,22 @@ class JointPositionActionCfg(ActionTermCfg):
       raise ValueError(f"delay_steps {self.delay_steps} must be whole control steps with 0 <= low <= high")
 
 
-class CommandedJointPositionAction(ActionTerm):
+class ZeroWidthAction(ActionTerm):
+  """A term that takes no slice of the policy action: it writes what a command or reference says."""
+
+  def __init__(self, env: Any, cfg: ActionTermCfg):
+    super().__init__(env, cfg)
+    self.raw_action = torch.zeros(env.num_envs, 0, device=env.device)
+
+  @property
+  def action_dim(self) -> int:
+    return 0
+
+  def process(self, actions: torch.Tensor) -> None:
+    pass
+
+
+class CommandedJointPositionAction(ZeroWidthAction):
   """Zero-width term: sends a command's joint targets (e.g. arm targets from IK) to actuators."""
 
   cfg: CommandedJointPositionActionCfg
@@ -134,14 +149,6 @@ class CommandedJointPositionAction(ActionTerm):
     ent = env.scene[self._command.cfg.entity]
     act_of_joint = {int(j): a for a, j in enumerate(ent.actuator_joint_index.tolist())}
     self.ctrl_index = ent.actuator_ids[[act_of_joint[int(j)] for j in self._command.joint_index.tolist()]]
-    self.raw_action = torch.zeros(env.num_envs, 0, device=env.device)
-
-  @property
-  def action_dim(self) -> int:
-    return 0
-
-  def process(self, actions: torch.Tensor) -> None:
-    pass
 
   def apply(self) -> None:
     self.env.sim.ctrl[:, self.ctrl_index] = self._command.command

@@ -13,6 +13,7 @@ from typing import Any
 import torch
 
 from coordex.managers.action_manager import ActionTerm, ActionTermCfg
+from coordex.mdp.actions import ZeroWidthAction
 from coordex.mdp import state
 from coordex.mdp.motion_command import MotionCommand
 from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, rotmat_first_two_columns
@@ -152,7 +153,7 @@ def unstable_hand(env: Any, entity: str = "robot", max_wrist_speed: float = 100.
 
 
 # -- actions ---------------------------------------------------------------------------------------
-class KinematicRootAction(ActionTerm):
+class KinematicRootAction(ZeroWidthAction):
   """Zero-width term: before the physics step, writes the reference root pose (the wrist) of the frame
   before the command's (the command shows the frame to reach by the end of the step) with the
   velocity that carries it there in one control step; the root's large armature makes it coast at
@@ -164,14 +165,6 @@ class KinematicRootAction(ActionTerm):
   def __init__(self, env: Any, cfg: KinematicRootActionCfg):
     super().__init__(env, cfg)
     self._command = env.command_manager.terms[cfg.command]
-    self.raw_action = torch.zeros(env.num_envs, 0, device=env.device)
-
-  @property
-  def action_dim(self) -> int:
-    return 0
-
-  def process(self, actions: torch.Tensor) -> None:
-    pass
 
   def apply(self) -> None:
     c = self._command

@@ -12,6 +12,7 @@ from typing import Any
 import torch
 
 from coordex.managers.action_manager import ActionTerm, ActionTermCfg
+from coordex.mdp.actions import ZeroWidthAction
 from coordex.mdp import state
 from coordex.mdp.motion_command import MotionCommand
 from coordex.utils.math import (
@@ -153,7 +154,7 @@ def body_height_error(env: Any, threshold: float, body_names: tuple[str, ...], c
 
 
 # -- actions ---------------------------------------------------------------------------------------
-class ReferenceJointPositionAction(ActionTerm):
+class ReferenceJointPositionAction(ZeroWidthAction):
   """Zero-width term: the selected joints' actuators get the motion command's reference positions
   (the fingers of a body-tracking teacher hold the demonstrated hand pose)."""
 
@@ -170,14 +171,6 @@ class ReferenceJointPositionAction(ActionTerm):
       raise ValueError(f"joints {missing} have no actuator to hold them at the reference")
     self._cols = torch.tensor(cols, device=env.device)
     self.ctrl_index = ent.actuator_ids[[act_of_joint[j] for j in cols]]
-    self.raw_action = torch.zeros(env.num_envs, 0, device=env.device)
-
-  @property
-  def action_dim(self) -> int:
-    return 0
-
-  def process(self, actions: torch.Tensor) -> None:
-    pass
 
   def apply(self) -> None:
     self.env.sim.ctrl[:, self.ctrl_index] = self._command.ref_joint_pos[:, self._cols]
