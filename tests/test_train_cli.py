@@ -91,3 +91,38 @@ def test_a_time_budget_ends_the_slice_with_a_checkpoint_to_resume_from(tmp_path:
   assert (run / f"model_{last + 2}.pt").is_file()
   with pytest.raises(SystemExit, match="max_minutes"):
     train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "max_minutes=soon"])
+
+
+def test_sigterm_saves_a_checkpoint_then_exits_143(tmp_path: Path):
+  import os
+  import signal
+  import subprocess
+  import sys
+  import time
+
+  env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+  proc = subprocess.Popen(
+    [sys.executable, "-m", "coordex.cli.train", "task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=100000",
+     "onnx=false", *FAST],
+    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+  )
+  lines = []
+  deadline = time.time() + 240
+  try:
+    for line in proc.stdout:
+      lines.append(line)
+      if line.startswith("it     3/"):
+        proc.send_signal(signal.SIGTERM)
+        break
+      assert time.time() < deadline, "training never reached iteration 3"
+    out = "".join(lines) + proc.stdout.read()
+    assert proc.wait(timeout=120) == 143, out[-2000:]
+  finally:
+    if proc.poll() is None:
+      proc.kill()
+  assert "terminated (SIGTERM): saved" in out
+  run = _run_dir(tmp_path)
+  last = max(int(p.stem.split("_")[1]) for p in run.glob("model_*.pt"))
+  assert last >= 2
+  assert torch.load(run / f"model_{last}.pt", weights_only=False)["iter"] == last
+  assert not list(run.glob("*.tmp"))

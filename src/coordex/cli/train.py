@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> None:
       raise SystemExit(f"error: {err}") from None
   cfg = build_task_cfg(task, overrides)
 
-  from coordex.train.runner import IncompatibleInit, train  # torch/rsl-rl import is slow: only after the args are valid
+  from coordex.train.runner import IncompatibleInit, Terminated, train  # slow imports: only after the args are valid
 
   try:
     train(
@@ -55,6 +55,8 @@ def main(argv: list[str] | None = None) -> None:
     )
   except IncompatibleInit as err:
     raise SystemExit(f"error: {err}") from None
+  except Terminated:
+    raise SystemExit(143) from None  # 128 + SIGTERM, after the checkpoint
   except KeyboardInterrupt:
     raise SystemExit(130) from None
 

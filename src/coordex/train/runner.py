@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import os
 import random
+import signal
 import statistics
 import time
 from pathlib import Path
@@ -36,6 +38,15 @@ class IncompatibleInit(ValueError):
   """The init= checkpoint does not fit the run's actor and critic."""
 
 
+class Terminated(KeyboardInterrupt):
+  """SIGTERM arrived (kill, a job scheduler, a container stop): handled like Ctrl-C, with a checkpoint."""
+
+
+def _raise_terminated(signum, frame) -> None:
+  signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process at once
+  raise Terminated
+
+
 class TimeBudgetReached(Exception):
   """Raised after the iteration during which a run's wall-clock budget ran out."""
 
@@ -63,6 +74,16 @@ class CoordexRunner(OnPolicyRunner):
         raise TimeBudgetReached
 
     self.logger.log = log
+
+  def save(self, path: str, infos: dict | None = None) -> None:
+    """rsl-rl's save, written atomically: a kill mid-write leaves the previous checkpoints and no half file."""
+    saved = self.alg.save()
+    saved["iter"] = self.current_learning_iteration
+    saved["infos"] = infos
+    tmp = f"{path}.tmp"
+    torch.save(saved, tmp)
+    os.replace(tmp, path)
+    self.logger.save_model(path, self.current_learning_iteration)
 
   def _time_is_up(self) -> bool:
     if self._deadline is None:
@@ -109,6 +130,12 @@ def _init_weights(runner: CoordexRunner, init: Path, obs_dims: dict[str, int], a
   except (KeyError, RuntimeError) as err:
     raise IncompatibleInit(f"init={init}: {checkpoint} does not fit this run's actor and critic ({err})") from None
   print(f"initialized actor and critic from {checkpoint} ({info['task']}); optimizer and iterations start fresh")
+
+
+def _main_thread() -> bool:
+  import threading
+
+  return threading.current_thread() is threading.main_thread()
 
 
 def make_run_dir(cfg: TaskCfg, log_root: Path) -> Path:
@@ -163,6 +190,7 @@ def train(
   first_it = runner.current_learning_iteration
   remaining = cfg.agent.max_iterations - first_it
   start = time.time()
+  previous = signal.signal(signal.SIGTERM, _raise_terminated) if _main_thread() else None
   try:
     if remaining > 0:
       runner.learn(num_learning_iterations=remaining, init_at_random_ep_len=checkpoint is None)
@@ -170,9 +198,15 @@ def train(
       print(f"nothing to do: already at iteration {runner.current_learning_iteration} of {cfg.agent.max_iterations}")
   except TimeBudgetReached:
     _save_for_resume(runner, run_dir, ranks, f"time budget of {max_minutes} min spent")
+  except Terminated:
+    _save_for_resume(runner, run_dir, ranks, "\nterminated (SIGTERM)")
+    raise
   except KeyboardInterrupt:
     _save_for_resume(runner, run_dir, ranks, "\ninterrupted")
     raise
+  finally:
+    if previous is not None:
+      signal.signal(signal.SIGTERM, previous)
   done = runner.current_learning_iteration + 1 - first_it if remaining > 0 else 0
   print(f"trained {done} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
   if export_onnx and ranks.is_main:
