@@ -252,3 +252,17 @@ def test_run_files_keep_one_override_per_key_and_no_machine_choice():
 
   kept = task_overrides(["device=cuda:0", "seed=1", "scene.num_envs=64", "seed=7", "device=cuda:1"])
   assert kept == ["scene.num_envs=64", "seed=7"]
+
+
+def test_unknown_keys_suggest_the_valid_one():
+  from coordex.envs import make_task_cfg
+  from coordex.train.overrides import OverrideError, apply_overrides
+
+  cfg = make_task_cfg("Cartpole")
+  for typed, meant in [("num_envs=8", "scene.num_envs"), ("scene.num_env=8", "scene.num_envs"),
+                       ("agent.max_iteration=8", "agent.max_iterations")]:
+    with pytest.raises(OverrideError, match=f"did you mean '{meant}'"):
+      apply_overrides(cfg, [typed])
+  with pytest.raises(OverrideError) as info:
+    apply_overrides(cfg, ["zzzz=1"])
+  assert "did you mean" not in str(info.value)

@@ -72,6 +72,42 @@ def apply_overrides(cfg: Any, assignments: list[str]) -> Any:
 
 def set_path(cfg: Any, key: str, value: Any, raw: str | None = None) -> None:
   """Set cfg's field at dotted `key`; `raw` is the text as typed, used as it is for string fields."""
+  try:
+    _set_path(cfg, key, value, raw)
+  except OverrideError as err:
+    message = str(err)
+    if message.startswith("unknown key"):
+      suggestion = suggest_key(cfg, key)
+      if suggestion:
+        raise OverrideError(f"{message}; did you mean {suggestion!r}?") from None
+    raise
+
+
+def all_keys(cfg: Any, prefix: str = "") -> list[str]:
+  """Every settable dotted key of a config (its dataclass fields, recursively)."""
+  keys = []
+  if not dataclasses.is_dataclass(cfg):
+    return keys
+  for f in dataclasses.fields(cfg):
+    path = f"{prefix}{f.name}"
+    keys.append(path)
+    keys += all_keys(getattr(cfg, f.name), f"{path}.")
+  return keys
+
+
+def suggest_key(cfg: Any, key: str) -> str | None:
+  """The valid key a mistyped one most likely meant: one that ends with it, else the closest spelling."""
+  import difflib
+
+  keys = all_keys(cfg)
+  ending = sorted((k for k in keys if k.endswith("." + key)), key=len)
+  if ending:
+    return ending[0]
+  close = difflib.get_close_matches(key, keys, n=1, cutoff=0.75)
+  return close[0] if close else None
+
+
+def _set_path(cfg: Any, key: str, value: Any, raw: str | None) -> None:
   parts = key.split(".")
   node = cfg
   for depth, part in enumerate(parts[:-1]):
