@@ -26,5 +26,5 @@ def collect(cfg: DemoCfg, num: int, seed: int, out: Path, device: str = "cpu", p
   env = ManagerBasedRlEnv(env_cfg)
   checkpoint = latest_checkpoint(leg_policy_dir(cfg))
   vec_env, policy = load_policy(env, env_cfg, checkpoint, read_run_info(checkpoint))
-  return record(env, policy, vec_env.get_observations(), cfg.settings(), cfg.demo_name, attempts=num, seed=seed,
-                out_dir=out, vec_env=vec_env, progress=progress)
+  return record(env, policy, cfg.settings(), cfg.demo_name, attempts=num, seed=seed, out_dir=out, vec_env=vec_env,
+                progress=progress)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+import mujoco
 import numpy as np
 import torch
 
@@ -44,11 +45,6 @@ class DemoSettings:
   """[s] Arm targets lead the IK solution by its velocity times this: a PD servo at 10 Hz with
   damping ratio 2 trails a moving target by about 0.064 s, and a world-fixed palm target on a walking
   body is a moving joint target (the palm ran 3.5 cm past a bottle without the lead)."""
-  arm_integral_gain: float = 0.0
-  """[1/s] The operator also adds the integral of (IK joint solution - measured joint), as a person
-  watching the hand would push on, for what the feed-forward misses (a held object)."""
-  arm_integral_limit: float = 0.2
-  """[rad] Bound of that correction per joint."""
 
 
 @dataclass
@@ -66,15 +62,12 @@ class AttemptResult:
 class RecordReport:
   task: str
   seed: int
+  fps: int
   attempts: list[AttemptResult]
-
-  @property
-  def successes(self) -> int:
-    return sum(a.file is not None for a in self.attempts)
 
   def summary(self) -> dict[str, Any]:
     kept = [a for a in self.attempts if a.file is not None]
-    seconds = sum(a.frames for a in kept) / 60.0
+    seconds = sum(a.frames for a in kept) / self.fps
     return {
       "task": self.task, "seed": self.seed, "attempts": len(self.attempts), "clips": len(kept),
       "success_rate": len(kept) / max(len(self.attempts), 1),
@@ -85,7 +78,6 @@ class RecordReport:
 def record(
   env: Any,
   policy: Callable[[Any], torch.Tensor],
-  obs: Any,
   settings: DemoSettings,
   task: str,
   attempts: int,
@@ -105,7 +97,10 @@ def record(
   arm_cmd = env.command_manager.terms[settings.arm_command]
   finger_cmd = env.command_manager.terms[settings.finger_command]
   vel_cmd = env.command_manager.terms[settings.velocity_command]
-  arm_cols = _columns_in(arm_cmd.joint_names, [j.removeprefix("robot/") for j in settings.ik.joints])
+  arm_joints = tuple(j.removeprefix("robot/") for j in settings.ik.joints)
+  arm_cols = _columns_in(arm_cmd.joint_names, arm_joints)
+  arm_qpos = robot.joint_columns(arm_joints).qpos.cpu().numpy()
+  arm_kp = _joint_stiffness(mjm, settings.ik.joints)
   results: list[AttemptResult] = []
   first = 0
   batches = -(-attempts // n)
@@ -116,7 +111,7 @@ def record(
     operator.place()
     env.sim.forward()
     env.state_cache.clear()
-    obs = vec_env.get_observations() if hasattr(vec_env, "get_observations") else obs
+    obs = vec_env.get_observations()
     qpos0 = env.sim.qpos.cpu().numpy().astype(np.float64)
     for w in range(n):
       ik.reset(w, qpos0[w])
@@ -124,22 +119,17 @@ def record(
     frames_v = [env.sim.qvel.cpu().numpy().copy()]
     fell = np.zeros(n, bool)
     active = np.ones(n, bool)
-    integral = np.zeros((n, len(arm_cols)))
-    previous = np.stack([qpos0[w, robot.joint_columns(tuple(j.removeprefix("robot/") for j in settings.ik.joints)).qpos.cpu().numpy()] for w in range(n)])
-    arm_qpos = robot.joint_columns(tuple(j.removeprefix("robot/") for j in settings.ik.joints)).qpos.cpu().numpy()
-    arm_kp = _joint_stiffness(mjm, settings.ik.joints)
+    previous = qpos0[:, arm_qpos]
     for t in range(max_steps):
       out = operator.step(t)
       qpos = env.sim.qpos.cpu().numpy().astype(np.float64)
       targets = arm_cmd.command.cpu().numpy().copy()
       for w in np.flatnonzero(active):
         solution = ik.solve(w, qpos[w], out.palm_pos[w], out.palm_quat[w])
-        integral[w] += settings.arm_integral_gain * env.step_dt * (solution - qpos[w, arm_qpos])
-        np.clip(integral[w], -settings.arm_integral_limit, settings.arm_integral_limit, out=integral[w])
         feedforward = ik.gravity_torque(w) / arm_kp if settings.gravity_feedforward else 0.0
         lead = settings.velocity_lead_s * (solution - previous[w]) / env.step_dt
         previous[w] = solution
-        targets[w, arm_cols] = solution + lead + feedforward + integral[w]
+        targets[w, arm_cols] = solution + lead + feedforward
       arm_cmd.command.copy_(torch.as_tensor(targets, dtype=arm_cmd.command.dtype, device=env.device))
       finger_cmd.command.copy_(torch.as_tensor(out.fingers, dtype=finger_cmd.command.dtype, device=env.device))
       vel_cmd.command.copy_(torch.as_tensor(out.base_velocity, dtype=vel_cmd.command.dtype, device=env.device))
@@ -167,7 +157,7 @@ def record(
     start = time.time()
   if progress:
     print(file=sys.stderr)
-  report = RecordReport(task, seed, results)
+  report = RecordReport(task, seed, fps, results)
   (out_dir / "report.json").write_text(json.dumps(
     {"summary": report.summary(), "attempts": [a.__dict__ for a in results]}, indent=2))
   return report
@@ -219,10 +209,8 @@ def _rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
   return vec + w * t + np.cross(xyz, t)
 
 
-def _joint_stiffness(model, joints: tuple[str, ...]) -> np.ndarray:
+def _joint_stiffness(model: mujoco.MjModel, joints: tuple[str, ...]) -> np.ndarray:
   """kp of the position servo driving each joint."""
-  import mujoco
-
   kp = []
   for name in joints:
     j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
@@ -233,7 +221,7 @@ def _joint_stiffness(model, joints: tuple[str, ...]) -> np.ndarray:
   return np.array(kp)
 
 
-def _columns_in(names: tuple[str, ...] | list[str], wanted: list[str]) -> list[int]:
+def _columns_in(names: tuple[str, ...] | list[str], wanted: tuple[str, ...]) -> list[int]:
   missing = [n for n in wanted if n not in names]
   if missing:
     raise ValueError(f"IK joints {missing} are not in the arm command's joints {list(names)}")
