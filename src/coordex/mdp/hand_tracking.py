@@ -26,27 +26,14 @@ def _cmd(env: Any, command: str) -> MotionCommand:
 def keypoints(env: Any, names: tuple[str, ...], command: str = "motion") -> tuple[torch.Tensor, torch.Tensor]:
   """(N, K, 3) reference and robot world positions of keypoints named among the tracked bodies and sites."""
   c = _cmd(env, command)
-  ref, robot = [], []
-  for name in names:
-    if name in c.cfg.body_names:
-      i = c.cfg.body_names.index(name)
-      ref.append(c.ref_body_pos_w[:, i])
-      robot.append(c.robot_body_pos_w[:, i])
-    elif name in c.cfg.site_names:
-      i = c.cfg.site_names.index(name)
-      ref.append(c.ref_site_pos_w[:, i])
-      robot.append(c.robot_site_pos_w[:, i])
-    else:
-      raise ValueError(f"keypoint {name!r} is neither a tracked body {list(c.cfg.body_names)} "
-                       f"nor a tracked site {list(c.cfg.site_names)}")
-  return torch.stack(ref, 1), torch.stack(robot, 1)
+  cols = c.keypoint_columns(names)
+  ref, robot = c.keypoint_positions()
+  return ref[:, cols], robot[:, cols]
 
 
 def _wrist(env: Any, command: str) -> tuple[torch.Tensor, torch.Tensor]:
-  c = _cmd(env, command)
-  ent = c._entity
-  q = env.sim.qpos[:, ent.root_qpos_adr : ent.root_qpos_adr + 7]
-  return q[:, :3], q[:, 3:]
+  entity = _cmd(env, command).cfg.entity
+  return state.root_pos_w(env, entity), state.root_quat_w(env, entity)
 
 
 # -- observations ----------------------------------------------------------------------------------

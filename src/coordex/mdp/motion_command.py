@@ -62,8 +62,8 @@ class MotionCommand(CommandTerm):
     self.metrics = {k: torch.zeros(n, device=env.device) for k in
                     ("error_anchor_pos", "error_anchor_rot", "error_body_pos", "error_joint_pos")}
     self._steps = torch.zeros(n, device=env.device)
-    self._rows_all = torch.arange(n, device=env.device)
-    self.sample(self._rows_all)
+    self._keypoint_cols: dict[tuple[str, ...], torch.Tensor] = {}
+    self.sample(torch.arange(n, device=env.device))
 
   # -- reference -------------------------------------------------------------------------------
   @property
@@ -115,10 +115,21 @@ class MotionCommand(CommandTerm):
     """Columns of the tracked bodies `names` (None: all of them)."""
     if names is None:
       return list(range(len(self.cfg.body_names)))
-    unknown = [n for n in names if n not in self.cfg.body_names]
-    if unknown:
-      raise ValueError(f"bodies {unknown} are not tracked by the motion command; tracked: {list(self.cfg.body_names)}")
-    return [list(self.cfg.body_names).index(n) for n in names]
+    return _positions(names, list(self.cfg.body_names), "tracked body", "motion command")
+
+  def keypoint_columns(self, names: tuple[str, ...]) -> torch.Tensor:
+    """Columns of `names` among the tracked bodies then sites (keypoint_positions' layout), resolved once."""
+    key = tuple(names)
+    if key not in self._keypoint_cols:
+      known = [*self.cfg.body_names, *self.cfg.site_names]
+      cols = _positions(key, known, "tracked body or site", "motion command")
+      self._keypoint_cols[key] = torch.tensor(cols, device=self.env.device)
+    return self._keypoint_cols[key]
+
+  def keypoint_positions(self) -> tuple[torch.Tensor, torch.Tensor]:
+    """(N, B + S, 3) reference and robot world positions of the tracked bodies, then the tracked sites."""
+    return (torch.cat([self.ref_body_pos_w, self.ref_site_pos_w], dim=1),
+            torch.cat([self.robot_body_pos_w, self.robot_site_pos_w], dim=1))
 
   def relative_targets(self) -> tuple[torch.Tensor, torch.Tensor]:
     """(N, B, 3) positions and (N, B, 4) orientations of the reference bodies moved onto the robot's anchor."""
@@ -226,10 +237,11 @@ class MotionCommandCfg(CommandTermCfg):
   """Share of the sampling weight spread evenly over all bins."""
 
 
-def _positions(wanted: tuple[str, ...], names: list[str], kind: str, entity: str) -> list[int]:
+def _positions(wanted: tuple[str, ...], names: list[str], kind: str, owner: str) -> list[int]:
+  """Positions of the exact names `wanted` among `names`, in `wanted`'s order."""
   unknown = [n for n in wanted if n not in names]
   if unknown:
-    raise ValueError(f"{kind}s {unknown} are not in entity {entity!r}; its {kind}s: {names}")
+    raise ValueError(f"{unknown} are not a {kind} of {owner!r}; its names: {names}")
   return [names.index(n) for n in wanted]
 
 

@@ -117,3 +117,9 @@ def _root_ids(env: Any) -> torch.Tensor:
     table = torch.as_tensor(env.scene.mj_model.body_rootid, dtype=torch.long, device=env.device)
     env.scene._body_root_ids = table
   return table
+
+
+def contact_force(env: Any, sensor: str) -> torch.Tensor:
+  """(N,) magnitude of a contact sensor's net force (its values are found, then the force's 3 components)."""
+  s = env.scene.sensor(sensor)
+  return torch.linalg.norm(env.sim.sensordata[:, s.adr + 1 : s.adr + 4], dim=1)

@@ -123,12 +123,7 @@ def body_ang_vel_error_exp(env: Any, std: float, command: str = "motion",
 
 def undesired_contacts(env: Any, sensors: tuple[str, ...], threshold: float = 1.0) -> torch.Tensor:
   """How many of the contact sensors feel more than `threshold` newtons."""
-  data = env.sim.sensordata
-  count = torch.zeros(env.num_envs, device=env.device)
-  for name in sensors:
-    s = env.scene.sensor(name)
-    count += (torch.linalg.norm(data[:, s.adr + 1 : s.adr + 4], dim=1) > threshold).float()
-  return count
+  return torch.stack([state.contact_force(env, name) > threshold for name in sensors], dim=1).float().sum(dim=1)
 
 
 # -- terminations ----------------------------------------------------------------------------------

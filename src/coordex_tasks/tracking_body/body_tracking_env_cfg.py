@@ -173,7 +173,7 @@ def _body_tracking_sim() -> SimCfg:
   return grasp_sim_cfg(per_world_fields=("geom_friction", "body_ipos"), forward_on_reset=True)
 
 
-def _body_tracking_agent() -> PpoRunnerCfg:
+def body_tracking_agent() -> PpoRunnerCfg:
   return PpoRunnerCfg(
     num_steps_per_env=24, max_iterations=30000, save_interval=500, experiment_name="body_tracking",
     actor=MlpCfg(hidden_dims=(1024, 512, 256)), critic=MlpCfg(hidden_dims=(1024, 512, 256)),
@@ -194,5 +194,5 @@ class BodyTrackingCfg(TaskCfg, task="BodyTracking"):
   rewards: BodyTrackingRewards = field(default_factory=BodyTrackingRewards)
   terminations: BodyTrackingTerminations = field(default_factory=BodyTrackingTerminations)
   events: BodyTrackingEvents = field(default_factory=BodyTrackingEvents)
-  agent: PpoRunnerCfg = field(default_factory=_body_tracking_agent)
+  agent: PpoRunnerCfg = field(default_factory=body_tracking_agent)
   cpu_num_envs: int = 4

@@ -35,9 +35,10 @@ from coordex.managers import (
 from coordex.mdp import hand_tracking as hand
 from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
-from coordex.train.agent_cfg import MlpCfg, PpoAlgorithmCfg, PpoRunnerCfg
+from coordex.train.agent_cfg import PpoRunnerCfg
 from coordex_tasks.robots import WUJI_FINGERTIP_SITES, WUJI_JOINT_NAMES, WUJI_PALM_BODY, floating_wuji_hand_entity
 from coordex_tasks.robots import grasp_sim_cfg
+from coordex_tasks.tracking_body.body_tracking_env_cfg import body_tracking_agent
 
 LEVEL1 = tuple(f"right_finger{f}_link2" for f in range(1, 6))
 LEVEL2 = tuple(f"right_finger{f}_link{k}" for f in range(1, 6) for k in (3, 4))
@@ -162,11 +163,9 @@ def _hand_tracking_sim() -> SimCfg:
 
 
 def _hand_tracking_agent() -> PpoRunnerCfg:
-  return PpoRunnerCfg(
-    num_steps_per_env=24, max_iterations=30000, save_interval=500, experiment_name="hand_tracking",
-    actor=MlpCfg(hidden_dims=(1024, 512, 256)), critic=MlpCfg(hidden_dims=(1024, 512, 256)),
-    algorithm=PpoAlgorithmCfg(entropy_coef=0.005, learning_rate=1.0e-3, desired_kl=0.01),
-  )
+  agent = body_tracking_agent()  # the paper: PPO as for the body teacher
+  agent.experiment_name = "hand_tracking"
+  return agent
 
 
 @dataclass
