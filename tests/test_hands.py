@@ -17,6 +17,9 @@ from coordex_tasks.robots import G1_JOINT_NAMES
 from coordex_tasks.robots.dex3 import DEX3_JOINT_NAMES
 from coordex_tasks.robots.g1_with_hand import g1_dex3_entity, g1_wuji_entity, grasp_sim_cfg
 from coordex_tasks.robots.wuji_hand import (
+  WUJI_PALM_SURFACE,
+  WUJI_POWER_GRASP,
+  WUJI_SIDE_GRASP_QUAT,
   WUJI_FINGER_NAMES,
   WUJI_FINGERTIP_SITES,
   WUJI_JOINT_NAMES,
@@ -28,16 +31,6 @@ from coordex_tasks.robots.wuji_hand import (
 
 CPU = torch.device("cpu")
 
-# Palm normal (+x palm) toward the bottle, thumb up (+y palm = world +z), fingers along world -y.
-SIDE_GRASP_QUAT = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
-PALM_SURFACE = 0.0131  # palm-frame x of the palm box face (PALM_BOX centre + half size)
-# Fingers curl about the bottle; the thumb comes over its near side. Targets lie past the surface,
-# so each servo presses with up to its force limit.
-CLOSED_GRASP = {
-  "right_finger[2-5]_joint1": 1.2, "right_finger[2-5]_joint2": 0.0,
-  "right_finger[2-5]_joint3": 1.3, "right_finger[2-5]_joint4": 1.2,
-  "right_finger1_joint1": 1.2, "right_finger1_joint2": 0.6, "right_finger1_joint3": 1.0, "right_finger1_joint4": 1.0,
-}
 
 
 def _robot_scene(entity: EntityCfg, num_envs: int = 1, **kwargs) -> Scene:
@@ -185,11 +178,11 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   # (5-6.5 cm all grip); at mid height it strikes the side of the 22 cm bottle and knocks it over.
   palm_below_top = 0.06
   # Palm face 3 mm from the bottle, the bottle in front of the finger roots.
-  palm_pos = (-(BOTTLE_RADIUS + PALM_SURFACE + gap), 0.075, SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT - palm_below_top)
+  palm_pos = (-(BOTTLE_RADIUS + WUJI_PALM_SURFACE + gap), 0.075, SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT - palm_below_top)
   scene = Scene(
     SceneCfg(
       entities={
-        "robot": floating_wuji_hand_entity(pos=palm_pos, quat=SIDE_GRASP_QUAT),
+        "robot": floating_wuji_hand_entity(pos=palm_pos, quat=WUJI_SIDE_GRASP_QUAT),
         # 1 mm above the table top, so the first step starts without penetration.
         "bottle": bottle(pos=(0.0, 0.0, bottle_z + 0.001)),
         "table": side_table(),
@@ -207,10 +200,10 @@ def test_floating_hand_grasps_and_lifts_a_bottle():
   hand, bottle_entity = scene["robot"], scene["bottle"]
   open_pose = hand.nominal_joint_pos
   closed = open_pose.clone()
-  for index, value in resolve_values(CLOSED_GRASP, hand.joint_names, "joint").items():
+  for index, value in resolve_values(WUJI_POWER_GRASP, hand.joint_names, "joint").items():
     closed[index] = value
   wrist_pos = torch.tensor([palm_pos])
-  wrist_quat = torch.tensor([SIDE_GRASP_QUAT])
+  wrist_quat = torch.tensor([WUJI_SIDE_GRASP_QUAT])
   zero = torch.zeros(1, 3)
 
   def tip_forces() -> list[float]:

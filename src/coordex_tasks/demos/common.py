@@ -17,6 +17,7 @@ import numpy as np
 
 from coordex.motion.ik import ArmIkCfg
 from coordex.scene import SceneCfg
+from coordex.scene.names import resolve_values
 from coordex_tasks.robots import (
   G1_RIGHT_ARM_JOINTS,
   WUJI_FINGER_NAMES,
@@ -27,19 +28,6 @@ from coordex_tasks.robots import (
 from coordex_tasks.velocity.g1_wuji_env_cfg import G1WujiVelocityCfg
 
 PALM_BODY = "robot/right_palm_link"
-
-SIDE_GRASP_QUAT = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
-"""Palm orientation of a side grasp of an upright cylinder: palm normal (+x palm) along world +x,
-thumb up (+y palm = world +z), fingers along world -y."""
-PALM_SURFACE = 0.0131
-"""Palm-frame x of the palm box face (PALM_BOX centre + half size) [m]."""
-CLOSED_GRASP = {
-  "right_finger[2-5]_joint1": 1.2, "right_finger[2-5]_joint2": 0.0,
-  "right_finger[2-5]_joint3": 1.3, "right_finger[2-5]_joint4": 1.2,
-  "right_finger1_joint1": 1.2, "right_finger1_joint2": 0.6, "right_finger1_joint3": 1.0, "right_finger1_joint4": 1.0,
-}
-"""Finger targets of a power grasp on a 6.5 cm cylinder: they lie past the surface, so each servo
-presses with up to its force limit (the fingers stop on the object)."""
 
 
 def recording_env_cfg(scene: SceneCfg, object_body: str, num_envs: int, episode_length_s: float) -> G1WujiVelocityCfg:
@@ -67,15 +55,10 @@ def right_arm_ik() -> ArmIkCfg:
 
 
 def finger_pose(values: dict[str, float], open_pose: np.ndarray) -> np.ndarray:
-  """A (20,) finger target from {pattern: value} over the open pose."""
-  import re
-
+  """A (20,) finger target from {pattern: value} over the open pose (a later pattern wins)."""
   pose = open_pose.copy()
-  for pattern, value in values.items():
-    hits = [i for i, name in enumerate(WUJI_JOINT_NAMES) if re.fullmatch(pattern, name)]
-    if not hits:
-      raise ValueError(f"finger pattern {pattern!r} matches no WUJI joint")
-    pose[hits] = value
+  for index, value in resolve_values(values, list(WUJI_JOINT_NAMES), "WUJI joint").items():
+    pose[index] = value
   return pose
 
 

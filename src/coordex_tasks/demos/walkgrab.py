@@ -12,8 +12,9 @@ The operator's state machine, per world:
     lift      once the fingers are closed and have settled for 0.15 s with the thumb and two more
               fingertips pressing on the bottle (> 1 N): the palm rises by `lift_height` in place
               over `lift_time`, then goes over to riding with the pelvis over `ride_time`
-    carry     walking returns to full speed over 1 s, holding it; success (tab:task_success) = root x > 2 m, bottle lifted > 2 cm,
-              grasped; the clip ends `tail_s` after success and past x = `end_x`
+    carry     walking returns to full speed over 1 s, holding it; success (tab:task_success) =
+              root x > 2 m, bottle lifted > 2 cm, grasped; the clip ends `tail_s` after success and
+              past x = `end_x`
 Fails: the bottle drops or is knocked over, no grip after closing, or the robot falls (the env's
 termination). Randomized per attempt: start pose, bottle place on the table, walking and grasp
 speeds, the grasp's yaw about the bottle axis, closing time.
@@ -30,9 +31,6 @@ from coordex.motion.demo_cfg import DemoCfg
 from coordex.motion.operator import Operator, OperatorOutput
 from coordex.motion.recorder import DemoSettings
 from coordex_tasks.demos.common import (
-  CLOSED_GRASP,
-  PALM_SURFACE,
-  SIDE_GRASP_QUAT,
   WorldReader,
   finger_pose,
   from_frame,
@@ -47,7 +45,7 @@ from coordex_tasks.demos.common import (
   yaw_quat,
 )
 from coordex_tasks.objects import BOTTLE_HEIGHT, BOTTLE_RADIUS, SIDE_TABLE_HEIGHT
-from coordex_tasks.robots import g1_wuji_entity
+from coordex_tasks.robots import WUJI_PALM_SURFACE, WUJI_POWER_GRASP, WUJI_SIDE_GRASP_QUAT, g1_wuji_entity
 from coordex_tasks.scenes import WalkGrabLayout, walkgrab_scene
 
 STAND, WALK, REACH, APPROACH, CLOSE, LIFT, CARRY, DONE, FAILED = range(9)
@@ -111,7 +109,7 @@ class WalkGrabOperator(Operator):
     self.home_rel = [None] * n
     self.hold_rel = [None] * n
     self.fingers = np.tile(self.read.finger_open, (n, 1))
-    self.closed = finger_pose(CLOSED_GRASP, self.read.finger_open)
+    self.closed = finger_pose(WUJI_POWER_GRASP, self.read.finger_open)
     self.bottle_start = np.zeros((n, 3))
     self.speed_log: list[list[float]] = [[] for _ in range(n)]
     self.grasp: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n
@@ -147,9 +145,9 @@ class WalkGrabOperator(Operator):
   def _grasp_pose(self, w: int, bottle: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
     p = self.params[w]
     turn = yaw_quat(p["grasp_yaw"])
-    offset = rotate(turn, np.array([-(BOTTLE_RADIUS + PALM_SURFACE + gap), 0.075, 0.0]))
+    offset = rotate(turn, np.array([-(BOTTLE_RADIUS + WUJI_PALM_SURFACE + gap), 0.075, 0.0]))
     pos = bottle + offset + np.array([0.0, 0.0, p["grasp_height"]])
-    return pos, quat_mul(turn, np.array(SIDE_GRASP_QUAT))
+    return pos, quat_mul(turn, np.array(WUJI_SIDE_GRASP_QUAT))
 
   def step(self, t: int) -> OperatorOutput:
     c = self.cfg

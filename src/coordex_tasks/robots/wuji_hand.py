@@ -14,6 +14,7 @@ curl to). Finger 1 is the thumb; fingers 2-5 are index, middle, ring and little.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -59,6 +60,19 @@ FINGER_CAPSULES = {
   "right_finger5_link4": ((-0.0005, 0.0003, 0.0037, -0.0016, -0.0004, 0.0213), 0.0078),
 }
 """Body -> (fromto, radius) of its capsule; fromto runs from the proximal to the distal end."""
+
+WUJI_SIDE_GRASP_QUAT = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
+"""Palm orientation of a side grasp of an upright cylinder: palm normal (+x palm) along world +x,
+thumb up (+y palm = world +z), fingers along world -y."""
+WUJI_PALM_SURFACE = 0.0131
+"""Palm-frame x of the palm box face (PALM_BOX centre + half size) [m]."""
+WUJI_POWER_GRASP = {
+  "right_finger[2-5]_joint1": 1.2, "right_finger[2-5]_joint2": 0.0,
+  "right_finger[2-5]_joint3": 1.3, "right_finger[2-5]_joint4": 1.2,
+  "right_finger1_joint1": 1.2, "right_finger1_joint2": 0.6, "right_finger1_joint3": 1.0, "right_finger1_joint4": 1.0,
+}
+"""Finger targets of a power grasp on a 6.5 cm cylinder: the fingers curl about it and the thumb comes
+over its near side. They lie past the surface, so each servo presses with up to its force limit."""
 
 COLLISION_GROUP = 3  # as the G1's collision class: hidden in viewers by default, visuals stay in group 1
 COLLISION_RGBA = (0.2, 0.6, 0.2, 0.3)

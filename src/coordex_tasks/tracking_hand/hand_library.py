@@ -32,13 +32,15 @@ from coordex.motion.kinematics import forward_kinematics
 from coordex.motion.library import motion_files
 from coordex.scene import Scene, SceneCfg
 from coordex.scene.names import resolve_values
-from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_OPEN_JOINT_POS, WUJI_PALM_BODY, g1_wuji_entity
+from coordex_tasks.robots import (
+  WUJI_JOINT_NAMES,
+  WUJI_OPEN_JOINT_POS,
+  WUJI_PALM_BODY,
+  WUJI_POWER_GRASP,
+  g1_wuji_entity,
+)
 
-CLOSED = {
-  "right_finger[2-5]_joint1": 1.2, "right_finger[2-5]_joint2": 0.0, "right_finger[2-5]_joint3": 1.3,
-  "right_finger[2-5]_joint4": 1.2, "right_finger1_joint1": 1.2, "right_finger1_joint2": 0.6,
-  "right_finger1_joint3": 1.0, "right_finger1_joint4": 1.0,
-}
+CLOSED = WUJI_POWER_GRASP
 HAND_POSES = {
   "open": {},
   "power": CLOSED,
