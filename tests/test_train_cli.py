@@ -126,3 +126,19 @@ def test_sigterm_saves_a_checkpoint_then_exits_143(tmp_path: Path):
   assert last >= 2
   assert torch.load(run / f"model_{last}.pt", weights_only=False)["iter"] == last
   assert not list(run.glob("*.tmp"))
+
+
+def test_leg_controller_trains_from_the_g1_policy_on_the_cpu(tmp_path: Path, capsys):
+  """G1WujiVelocity's tiny cpu run, started with init= from the shipped G1 walking policy."""
+  policies = Path(__file__).resolve().parents[1] / "assets" / "policies"
+  train_cli.main(["task=G1WujiVelocity", f"init={policies / 'g1_velocity'}", f"log_root={tmp_path}",
+                  "scene.num_envs=2", "agent.max_iterations=1", "agent.num_steps_per_env=4", "onnx=false", "device=cpu"])
+  out = capsys.readouterr().out
+  assert "initialized actor and critic from" in out and "(G1Velocity)" in out
+  (run,) = (tmp_path / "g1_wuji_velocity").iterdir()
+  saved = torch.load(run / "model_0.pt", weights_only=False)
+  shipped = torch.load(policies / "g1_velocity" / "model_993.pt", weights_only=False)
+  # The run keeps the layout of the policy it started from.
+  assert saved["actor_state_dict"]["mlp.0.weight"].shape == shipped["actor_state_dict"]["mlp.0.weight"].shape
+  with pytest.raises(SystemExit, match="init=.*differ"):
+    train_cli.main(["task=Cartpole", f"init={policies / 'g1_velocity'}", f"log_root={tmp_path}", *FAST])
