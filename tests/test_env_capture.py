@@ -6,21 +6,24 @@ CUDA graphs exist only on a GPU: CI on the cpu skips this file; COORDEX_TEST_DEV
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 import torch
 
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.sim.tensor_graph import TensorGraph
+from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
 DEVICE = os.environ.get("COORDEX_TEST_DEVICE", "cpu")
 pytestmark = pytest.mark.skipif(not DEVICE.startswith("cuda"), reason="CUDA graphs need COORDEX_TEST_DEVICE=cuda:N")
 
 NUM_ENVS = 64
+DEMO = sorted((Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab").glob("*.npz"))[0]
 
 
-def make_env() -> ManagerBasedRlEnv:
-  cfg = make_task_cfg("G1Velocity")
+def make_env(task: str = "G1Velocity") -> ManagerBasedRlEnv:
+  cfg = make_task_cfg(task)
   cfg.scene.num_envs = NUM_ENVS
   cfg.device = DEVICE
   cfg.capture_managers = True
@@ -49,11 +52,12 @@ def _state_tensors(obj, seen=None) -> list[torch.Tensor]:
   return [t for item in items for t in _state_tensors(item, seen)]
 
 
-def test_captured_step_computes_what_the_eager_step_computes():
+@pytest.mark.parametrize("task", ["G1Velocity", "BodyTracking"])
+def test_captured_step_computes_what_the_eager_step_computes(task):
   # Two runs of the same scoring and observing from the same state: once replayed from the graphs,
   # once eagerly. (Comparing two whole rollouts would not work: GPU contact physics sums in an order
   # that varies from run to run, and the worlds drift apart at float precision.)
-  env = make_env()
+  env = make_env(task)
   gen = torch.Generator().manual_seed(3)
   for _ in range(30):  # long enough to capture, fall and reset; 0.5 s episodes are 30 steps
     env.step((0.5 * torch.randn(NUM_ENVS, env.action_manager.action_dim, generator=gen)).to(DEVICE))
@@ -113,8 +117,9 @@ def test_nan_in_one_world_is_caught_inside_the_captured_step():
   assert extras["log"]["Sim/nonfinite_worlds"] == 1.0
 
 
-def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count():
-  env = make_env()
+@pytest.mark.parametrize("task", ["G1Velocity", "BodyTracking"])
+def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(task):
+  env = make_env(task)
   zeros = torch.zeros(NUM_ENVS, env.action_manager.action_dim, device=DEVICE)
   for _ in range(10):
     env.step(zeros)
@@ -146,3 +151,35 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count()
   untouched = [i for i in range(NUM_ENVS) if i not in others.tolist()]
   torch.testing.assert_close(env.sim.qpos[untouched], saved[[id(t) for t in state].index(id(env.sim.qpos))][untouched])
   assert env.episode_length_buf[others].eq(0).all() and env.episode_length_buf[untouched].gt(0).all()
+
+
+def _tracking_env(task: str, tmp_path: Path) -> ManagerBasedRlEnv:
+  cfg = make_task_cfg(task)
+  cfg.scene.num_envs = NUM_ENVS
+  cfg.device = DEVICE
+  cfg.episode_length_s = 0.5
+  if task == "HandTracking":
+    build_hand_library(DEMO, tmp_path, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
+    cfg.commands.motion.motions = str(tmp_path)
+  return ManagerBasedRlEnv(cfg)
+
+
+@pytest.mark.parametrize("task", ["BodyTracking", "HandTracking"])
+def test_tracking_resets_replay_with_a_forward_after_them(task, tmp_path):
+  # Reference-state initialisation writes the start state, then the simulation's forward runs after
+  # the captured reset: reset worlds observe the kinematics of the state written, not the last one.
+  env = _tracking_env(task, tmp_path)
+  ent = env.scene["robot"]
+  gen = torch.Generator().manual_seed(0)
+  fresh_checked = 0
+  for _ in range(90):
+    _, _, terminated, time_outs, _ = env.step((0.3 * torch.randn(NUM_ENVS, env.action_manager.action_dim, generator=gen)).to(DEVICE))
+    reset = (terminated | time_outs).nonzero().squeeze(-1)
+    if env._reset_graphs and reset.numel():
+      root = env.sim.xpos[reset, ent.root_body_id]
+      torch.testing.assert_close(root, env.sim.qpos[reset, ent.root_qpos_adr : ent.root_qpos_adr + 3], atol=1e-5, rtol=0)
+      fresh_checked += reset.numel()
+  assert env.managers_captured
+  assert env.reset_counts["replayed"] > 0, env.reset_counts
+  assert not any(graph.failed for *_, graph in env._reset_graphs.values())
+  assert fresh_checked > 0

@@ -9,7 +9,16 @@ import numpy as np
 import pytest
 import torch
 
-from coordex.motion.clip import EntityMotion, MotionClip, MotionFormatError, RootMotion, load_clip, save_clip
+from coordex.motion.clip import (
+  POSITION_STEP,
+  VELOCITY_STEP,
+  EntityMotion,
+  MotionClip,
+  MotionFormatError,
+  RootMotion,
+  load_clip,
+  save_clip,
+)
 from coordex.motion.kinematics import forward_kinematics
 from coordex.scene import Scene, SceneCfg
 from coordex_tasks.robots import g1_wuji_entity
@@ -43,7 +52,7 @@ def joints(robot_scene) -> tuple[str, ...]:
   return tuple(robot_scene["robot"].joint_names)
 
 
-def test_clip_round_trips_exactly(tmp_path, joints):
+def test_clip_round_trips_within_half_a_quantization_step(tmp_path, joints):
   clip = _clip(joints)
   loaded = load_clip(save_clip(clip, tmp_path / "a.npz"), fps=60, joint_names=joints)
   assert loaded.fps == 60 and loaded.meta == clip.meta and loaded.num_frames == T
@@ -51,10 +60,23 @@ def test_clip_round_trips_exactly(tmp_path, joints):
   for name, motion in clip.entities().items():
     got = loaded.entities()[name]
     assert got.joint_names == motion.joint_names
-    np.testing.assert_array_equal(got.joint_pos, motion.joint_pos)
-    np.testing.assert_array_equal(got.joint_vel, motion.joint_vel)
+    np.testing.assert_allclose(got.joint_pos, motion.joint_pos, atol=0.5 * POSITION_STEP + 1e-6, rtol=0)
+    np.testing.assert_allclose(got.joint_vel, motion.joint_vel, atol=0.5 * VELOCITY_STEP + 1e-6, rtol=0)
     for key in ("pos", "quat", "lin_vel", "ang_vel"):
-      np.testing.assert_array_equal(getattr(got.root, key), getattr(motion.root, key))
+      step = VELOCITY_STEP if key.endswith("vel") else POSITION_STEP
+      np.testing.assert_allclose(getattr(got.root, key), getattr(motion.root, key), atol=0.5 * step + 1e-6, rtol=0)
+
+
+def test_files_store_quantized_differences_and_version_1_files_still_read(tmp_path, joints):
+  clip = _clip(joints)
+  path = save_clip(clip, tmp_path / "a.npz")
+  with np.load(path) as data:
+    assert int(data["format_version"]) == 2 and data["robot/joint_pos"].dtype == np.int32
+    # Frame-to-frame differences of round(q / step): their running sum is the trajectory.
+    decoded = np.cumsum(data["robot/joint_pos"].astype(np.int64), axis=0) * float(data["position_step"])
+    np.testing.assert_allclose(decoded, clip.robot.joint_pos, atol=0.5 * POSITION_STEP + 1e-6, rtol=0)
+  v1 = load_clip(_write(tmp_path, _arrays(joints)), fps=60, joint_names=joints)
+  np.testing.assert_array_equal(v1.robot.joint_pos, clip.robot.joint_pos)
 
 
 def test_forward_kinematics_gives_poses_and_velocities_of_every_body(robot_scene, joints):

@@ -103,7 +103,7 @@ def test_adaptive_sampling_draws_starts_where_episodes_failed(env):
   cmd.clip[:] = 1
   cmd.frame[:] = 150
   env.termination_manager.terminated[:] = torch.tensor([True, False])
-  cmd._record_failures(torch.arange(2))
+  cmd._record_failures(torch.ones(2, dtype=torch.bool))
   bins, length = int(cmd.bins_per_clip[1]), int(lib.clip_length[1])
   local = 150 * bins // length
   hit = int(cmd.bin_offset[1]) + local

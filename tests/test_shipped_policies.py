@@ -63,3 +63,51 @@ def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving():
   mean_yaw = torch.stack(yaw_rate).mean(dim=0)
   assert torch.all((mean_forward - 0.4).abs() < 0.15), f"forward speed {mean_forward.tolist()} against 0.4 m/s"
   assert torch.all((mean_yaw - 0.5).abs() < 0.15), f"yaw rate {mean_yaw.tolist()} against 0.5 rad/s"
+
+
+def _rollout_metrics(env, vec_env, policy, steps: int) -> dict[str, float]:
+  """Run the policy; the motion command's running errors and how many worlds failed (not clip ends)."""
+  obs = vec_env.get_observations()
+  failures = 0
+  with torch.inference_mode():
+    for _ in range(steps):
+      obs, _, _, extras = vec_env.step(policy(obs))
+      failures += int(env.termination_manager.terminated.sum())
+  cmd = env.command_manager.terms["motion"]
+  return {"failures": failures, **{k: float(v.mean()) for k, v in cmd.metrics.items()}}
+
+
+def test_shipped_body_teacher_tracks_the_walkgrab_clips():
+  """The body-tracking teacher (a compact int8 checkpoint) follows the shipped WalkGrab demonstrations."""
+  checkpoint, info = load_run("checkpoint", str(POLICIES / "body_tracking_walkgrab"))
+  cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4", "events.push_robot=None"])
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  m = _rollout_metrics(env, vec_env, policy, 120)
+  # On the cpu it read: body positions 2.2 cm from their targets, anchor 7 cm, no failures.
+  assert m["failures"] == 0, m
+  assert m["error_body_pos"] < 0.05 and m["error_anchor_pos"] < 0.15, m
+
+
+def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path):
+  from coordex_tasks.tracking_hand.hand_library import build_hand_library
+
+  demo = sorted((POLICIES.parent / "demos" / "walkgrab").glob("*.npz"))[0]
+  build_hand_library(demo, tmp_path, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
+  checkpoint, info = load_run("checkpoint", str(POLICIES / "hand_tracking_wuji"))
+  cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4",
+                                                          f"commands.motion.motions={tmp_path}"])
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  failures, tips = 0, []
+  obs = vec_env.get_observations()
+  metrics = env.metrics_manager
+  with torch.inference_mode():
+    for _ in range(90):
+      obs, _, _, _ = vec_env.step(policy(obs))
+      failures += int(env.termination_manager.terminated.sum())
+      running = metrics.steps > 0
+      tips.append((metrics.sums["fingertips_mm"][running] / metrics.steps[running]).mean())
+  assert failures == 0
+  # The last steps' running means over each world's episode so far: a few millimetres when trained.
+  assert float(torch.stack(tips[-30:]).mean()) < 15.0, tips[-1]

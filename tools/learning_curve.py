@@ -41,6 +41,17 @@ def parse(text: str) -> list[dict[str, float]]:
   return rows
 
 
+def write_curve(rows: list[dict[str, float]], out: str, every: int) -> int:
+  """Write every `every`th row (and the last) as CSV; returns how many were kept."""
+  kept = [r for i, r in enumerate(rows) if i % every == 0 or i == len(rows) - 1]
+  columns = list(dict.fromkeys(k for r in kept for k in r))
+  with open(out, "w", newline="") as f:
+    writer = csv.DictWriter(f, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(kept)
+  return len(kept)
+
+
 def main() -> None:
   parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   parser.add_argument("log")
@@ -51,13 +62,8 @@ def main() -> None:
     rows = parse(f.read())
   if not rows:
     raise SystemExit(f"error: no 'Learning iteration' reports in {args.log}; give a coordex-train train.log")
-  kept = [r for i, r in enumerate(rows) if i % args.every == 0 or i == len(rows) - 1]
-  columns = list(dict.fromkeys(k for r in kept for k in r))
-  with open(args.out, "w", newline="") as f:
-    writer = csv.DictWriter(f, fieldnames=columns)
-    writer.writeheader()
-    writer.writerows(kept)
-  print(f"{len(kept)} of {len(rows)} iterations -> {args.out}")
+  kept = write_curve(rows, args.out, args.every)
+  print(f"{kept} of {len(rows)} iterations -> {args.out}")
 
 
 if __name__ == "__main__":

@@ -5,3 +5,4 @@ from coordex_tasks import velocity  # noqa: F401
 from coordex_tasks import tracking_body  # noqa: F401
 from coordex_tasks import tracking_hand  # noqa: F401
 from coordex_tasks import demos  # noqa: F401
+from coordex_tasks import priors  # noqa: F401

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import os
 import sys
 from pathlib import Path
 
@@ -28,6 +31,17 @@ def split_args(argv: list[str], options: dict[str, str | None]) -> tuple[dict[st
     else:
       overrides.append(arg)
   return found, overrides
+
+
+def positive_int(name: str, text: str | None) -> int:
+  """A count option (worlds, episodes, steps): a whole number of at least 1, else a one-line error."""
+  try:
+    value = int(text or "")
+  except ValueError:
+    raise SystemExit(f"error: {name}={text!r}: expected a whole number") from None
+  if value < 1:
+    raise SystemExit(f"error: {name}={text!r}: must be at least 1")
+  return value
 
 
 def load_run(option: str, value: str | None) -> tuple[Path, dict]:
@@ -67,6 +81,8 @@ def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
     cfg = apply_overrides(cfg, overrides)
   except (KeyError, OverrideError, ValueError) as err:
     raise SystemExit(f"error: {err.args[0] if err.args else err}") from None
+  with user_errors():
+    preflight(cfg)
   keys = {o.split("=", 1)[0] for o in overrides}
   ranks = rank_info()
   if ranks.distributed:
@@ -84,3 +100,37 @@ def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
         message += f" with {cfg.cpu_num_envs} worlds (set scene.num_envs=N and device=... to choose)"
       print(message, file=sys.stderr, flush=True)
   return cfg
+
+
+def preflight(cfg: TaskCfg) -> None:
+  """Run the cheap input checks of the config's terms (a `preflight()` method, e.g. that the motion
+  files exist) before any env is built."""
+  for group in (cfg.commands, cfg.events, cfg.actions):
+    if group is None or not dataclasses.is_dataclass(group):
+      continue
+    for f in dataclasses.fields(group):
+      term = getattr(group, f.name)
+      check = getattr(term, "preflight", None)
+      if callable(check):
+        check()
+  check = getattr(cfg.agent, "preflight", None)
+  if callable(check):
+    try:
+      check()
+    except ValueError as err:
+      raise SystemExit(f"error: {err}") from None
+
+
+@contextlib.contextmanager
+def user_errors():
+  """Turn errors in what the user gave (a bad motion file, an unreadable checkpoint) into one
+  `error: ...` line and exit code 1; COORDEX_DEBUG=1 shows the traceback instead."""
+  from coordex.motion.clip import MotionFormatError
+  from coordex.train.compact import CheckpointError
+
+  try:
+    yield
+  except (MotionFormatError, CheckpointError) as err:
+    if os.environ.get("COORDEX_DEBUG") == "1":
+      raise
+    raise SystemExit(f"error: {err}") from None

@@ -17,7 +17,7 @@ import subprocess
 import sys
 import time
 
-from coordex.cli.args import build_task_cfg, load_run_task, split_args
+from coordex.cli.args import build_task_cfg, load_run_task, positive_int, split_args, user_errors
 
 USAGE = __doc__
 
@@ -160,11 +160,12 @@ def main(argv: list[str] | None = None) -> None:
   checkpoint, info = None, None
   if opts["policy"]:
     checkpoint, info, opts["task"], overrides = load_run_task("policy", opts["policy"], opts["task"], overrides)
-  counts = [int(n) for n in opts["num_envs"].split(",")]
-  rows = []
-  for n in counts:
-    cfg = build_task_cfg(opts["task"], overrides + [f"scene.num_envs={n}"])
-    rows.append(measure(cfg, int(opts["steps"]), int(opts["warmup"]), checkpoint, info))
+  counts = [positive_int("num_envs", n) for n in opts["num_envs"].split(",")]
+  steps, warmup = positive_int("steps", opts["steps"]), positive_int("warmup", opts["warmup"])
+  cfgs = [build_task_cfg(opts["task"], overrides + [f"scene.num_envs={n}"]) for n in counts]
+  with user_errors():
+    rows = [measure(cfg, steps, warmup, checkpoint, info) for cfg in cfgs]
+  cfg = cfgs[-1]
   import torch
 
   device = cfg.device

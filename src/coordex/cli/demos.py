@@ -18,19 +18,9 @@ import json
 import sys
 from pathlib import Path
 
-from coordex.cli.args import split_args
+from coordex.cli.args import positive_int, split_args
 
 USAGE = __doc__
-
-
-def _positive_int(name: str, text: str) -> int:
-  try:
-    value = int(text)
-  except ValueError:
-    raise SystemExit(f"error: {name}={text!r}: expected a whole number") from None
-  if value < 1:
-    raise SystemExit(f"error: {name}={text!r}: must be at least 1")
-  return value
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -62,13 +52,13 @@ def main(argv: list[str] | None = None) -> None:
     cfg = make_demo_cfg(opts["task"])
   except KeyError as err:
     raise SystemExit(f"error: {err.args[0]}") from None
-  num = _positive_int("num", opts["num"])
+  num = positive_int("num", opts["num"])
   try:
     seed = int(opts["seed"])
   except ValueError:
     raise SystemExit(f"error: seed={opts['seed']!r}: expected a whole number") from None
   if opts["num_worlds"] is not None:
-    cfg.num_worlds = _positive_int("num_worlds", opts["num_worlds"])
+    cfg.num_worlds = positive_int("num_worlds", opts["num_worlds"])
   device = opts["device"]
   if device != "cpu" and not device.startswith("cuda"):
     raise SystemExit(f"error: device={device!r}: expected cpu, cuda or cuda:N")

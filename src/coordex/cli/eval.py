@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, load_run, split_args
+from coordex.cli.args import build_task_cfg, load_run, positive_int, split_args, user_errors
 
 USAGE = __doc__
 
@@ -26,7 +26,8 @@ def main(argv: list[str] | None = None) -> None:
 
   from coordex.train.evaluate import evaluate
 
-  result = evaluate(cfg, checkpoint, info, episodes=int(opts["episodes"]))
+  with user_errors():
+    result = evaluate(cfg, checkpoint, info, episodes=positive_int("episodes", opts["episodes"]))
   print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  mean return {result.mean_return:.3f}  "
         f"mean length {result.mean_length_s:.2f} s")
   for key, value in result.metrics.items():

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import sys
 
-from coordex.cli.args import build_task_cfg, flag, load_run, split_args
+from coordex.cli.args import build_task_cfg, flag, load_run, positive_int, split_args, user_errors
 
 USAGE = __doc__
 
@@ -30,7 +30,8 @@ def main(argv: list[str] | None = None) -> None:
 
   from coordex.train.play import play
 
-  returns = play(cfg, checkpoint, info, int(opts["steps"]), video=opts["video"], viewer=viewer)
+  with user_errors():
+    returns = play(cfg, checkpoint, info, positive_int("steps", opts["steps"]), video=opts["video"], viewer=viewer)
   print(f"{len(returns)} episodes finished; mean return {sum(returns) / max(len(returns), 1):.3f}")
 
 

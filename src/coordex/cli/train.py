@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, load_run, load_run_task, split_args
+from coordex.cli.args import build_task_cfg, flag, load_run, load_run_task, split_args, user_errors
 from coordex.envs.registry import list_tasks
 from coordex.train.checkpoint import require_training_state
 
@@ -41,7 +41,8 @@ def main(argv: list[str] | None = None) -> None:
   if resume is not None:
     checkpoint, _, task, overrides = load_run_task("resume", opts["resume"], task, overrides)
     try:
-      require_training_state(checkpoint)
+      with user_errors():
+        require_training_state(checkpoint)
     except ValueError as err:
       raise SystemExit(f"error: {err}") from None
   cfg = build_task_cfg(task, overrides)
@@ -49,10 +50,11 @@ def main(argv: list[str] | None = None) -> None:
   from coordex.train.runner import IncompatibleInit, Terminated, train  # slow imports: only after the args are valid
 
   try:
-    train(
-      cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"),
-      max_minutes=_minutes(opts["max_minutes"]), init=init,
-    )
+    with user_errors():
+      train(
+        cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"),
+        max_minutes=_minutes(opts["max_minutes"]), init=init,
+      )
   except IncompatibleInit as err:
     raise SystemExit(f"error: {err}") from None
   except Terminated:

@@ -34,7 +34,8 @@ class ManagerBasedRlEnv(gym.Env):
 
   On cuda the manager work before the resets and after them runs as two captured CUDA graphs
   (`cfg.capture_managers`), and the reset of the finished worlds as a third, one per number of
-  worlds reset; so a step costs a handful of launches and one host sync (which worlds ended).
+  worlds reset, followed by the simulation's captured forward where the task needs fresh kinematics
+  after resets; so a step costs a handful of launches and one host sync (which worlds ended).
 
   Worlds whose state went non-finite or whose contact/constraint buffers overflowed are ended
   (counted under Sim/ in the logs, reward zeroed) and reset, so they never reach the learner.
@@ -72,7 +73,7 @@ class ManagerBasedRlEnv(gym.Env):
     self._reset_state(torch.arange(self.num_envs, device=self.device))
     if self.event_manager.has("startup"):
       self.event_manager.apply("startup")
-      self.sim.forward()
+    self.sim.forward()
     self.observation_manager = ObservationManager(cfg.observations, self)
     self._all_ids = torch.arange(self.num_envs, device=self.device)
     # Curriculum terms change Python-side settings (ranges, weights) that a replayed graph would freeze.
@@ -80,8 +81,8 @@ class ManagerBasedRlEnv(gym.Env):
     self._score_graph = TensorGraph("score step", self._score_step_eager, self.device, capture)
     self._observe_graph = TensorGraph("observe", self._observe_eager, self.device, capture)
     # The forward after a reset runs solver loops as conditional graph nodes, which cannot be recorded
-    # into a torch capture: such tasks keep their resets eager.
-    self._capture_resets = capture and self.device.type == "cuda" and not cfg.sim.forward_on_reset
+    # into a torch capture: it runs as the simulation's own graph right after the captured reset.
+    self._capture_resets = capture and self.device.type == "cuda"
     self._reset_graphs: dict[int, tuple[torch.Tensor, list[str], TensorGraph]] = {}
     self.reset_counts = {"replayed": 0, "eager": 0}
     """How the steps' resets of finished worlds ran: replayed from a captured graph, or eagerly."""
@@ -164,8 +165,6 @@ class ManagerBasedRlEnv(gym.Env):
     self.sim.reset(env_ids, qpos, qvel)
     if self.event_manager.has("reset"):
       self.event_manager.apply("reset", env_ids)
-    if self.cfg.sim.forward_on_reset:
-      self.sim.forward()
     self.state_cache.clear()
 
   def _reset_finished(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -173,10 +172,13 @@ class ManagerBasedRlEnv(gym.Env):
 
     The ended worlds are a different subset every step, but how many there are takes few values
     (a handful per step once the policy walks), so each count gets its own captured reset, with
-    the ids as the graph's input: a reset then costs one launch instead of about 120.
+    the ids as the graph's input: a reset then costs one launch instead of about 120. The forward
+    after it is the simulation's own captured graph, over all worlds (unchanged ones recompute the
+    same kinematics). Resets are captured only once the scoring step is: a reset reads what scoring
+    wrote (which worlds failed), and a replay must read the buffers that later scorings write.
     """
     k = env_ids.numel()
-    if not self._capture_resets or k > MAX_CAPTURED_RESET_SIZE:
+    if not self._capture_resets or k > MAX_CAPTURED_RESET_SIZE or not self._score_graph.captured:
       self.reset_counts["eager"] += 1
       return self._reset_idx(env_ids)
     if k not in self._reset_graphs:
@@ -184,7 +186,7 @@ class ManagerBasedRlEnv(gym.Env):
       keys: list[str] = []
 
       def reset_and_log(ids=ids, keys=keys) -> torch.Tensor:
-        log = self._reset_idx(ids)
+        log = self._reset_idx(ids, forward=False)
         keys[:] = list(log)
         # One stacked output: a graph's outputs are cloned per replay, one tensor is one launch.
         return torch.stack([v.reshape(()).float() for v in log.values()]) if log else ids.new_zeros(0).float()
@@ -195,13 +197,19 @@ class ManagerBasedRlEnv(gym.Env):
     ids, keys, graph = self._reset_graphs[k]
     ids.copy_(env_ids)
     values = graph()
+    if self.cfg.sim.forward_on_reset:
+      self.sim.forward()
     self.reset_counts["replayed" if graph.captured else "eager"] += 1
     if graph.failed:
       self._capture_resets = False
     return dict(zip(keys, values.unbind()))
 
-  def _reset_idx(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
-    """Reset the worlds env_ids; returns the episode logs of the episodes that ended there."""
+  def _reset_idx(self, env_ids: torch.Tensor, forward: bool = True) -> dict[str, torch.Tensor]:
+    """Reset the worlds env_ids; returns the episode logs of the episodes that ended there.
+
+    The forward (`sim.forward_on_reset`) comes after every manager's reset, so those must not read
+    kinematics (they clear buffers and draw commands); observations after the reset see fresh ones.
+    """
     self.state_cache.clear()
     self.curriculum_manager.compute(env_ids)
     self._reset_state(env_ids)
@@ -219,6 +227,9 @@ class ManagerBasedRlEnv(gym.Env):
     if hasattr(self, "observation_manager"):
       self.observation_manager.reset(env_ids)
     self.episode_length_buf.index_fill_(0, env_ids, 0)
+    if forward and self.cfg.sim.forward_on_reset:
+      self.sim.forward()
+    self.state_cache.clear()
     return log
 
   def _count_faults(self, nonfinite: torch.Tensor, overflow: torch.Tensor) -> None:

@@ -25,7 +25,8 @@ import torch
 
 from coordex.managers.command_manager import CommandTerm, CommandTermCfg
 from coordex.mdp.events import _POSE_KEYS, _uniform
-from coordex.motion.library import MotionLibrary
+from coordex.motion.clip import MotionFormatError
+from coordex.motion.library import MotionLibrary, motion_files
 from coordex.utils.math import euler_xyz_to_quat, quat_angle, quat_apply, quat_conjugate, quat_mul, yaw_quat
 
 
@@ -63,6 +64,7 @@ class MotionCommand(CommandTerm):
                     ("error_anchor_pos", "error_anchor_rot", "error_body_pos", "error_joint_pos")}
     self._steps = torch.zeros(n, device=env.device)
     self._keypoint_cols: dict[tuple[str, ...], torch.Tensor] = {}
+    self._body_cols: dict[tuple[str, ...] | None, torch.Tensor] = {}
     self.sample(torch.arange(n, device=env.device))
 
   # -- reference -------------------------------------------------------------------------------
@@ -111,11 +113,15 @@ class MotionCommand(CommandTerm):
   def robot_body_quat_w(self) -> torch.Tensor:
     return self.env.sim.xquat[:, self.body_ids]
 
-  def body_columns(self, names: tuple[str, ...] | None) -> list[int]:
-    """Columns of the tracked bodies `names` (None: all of them)."""
-    if names is None:
-      return list(range(len(self.cfg.body_names)))
-    return _positions(names, list(self.cfg.body_names), "tracked body", "motion command")
+  def body_columns(self, names: tuple[str, ...] | None) -> torch.Tensor:
+    """Device index of the tracked bodies `names` (None: all of them), resolved once per tuple: a
+    Python list as an index would be copied to the device on every call, which a capture refuses."""
+    key = None if names is None else tuple(names)
+    if key not in self._body_cols:
+      cols = range(len(self.cfg.body_names)) if key is None else _positions(key, list(self.cfg.body_names),
+                                                                            "tracked body", "motion command")
+      self._body_cols[key] = torch.tensor(list(cols), dtype=torch.long, device=self.env.device)
+    return self._body_cols[key]
 
   def keypoint_columns(self, names: tuple[str, ...]) -> torch.Tensor:
     """Columns of `names` among the tracked bodies then sites (keypoint_positions' layout), resolved once."""
@@ -145,29 +151,37 @@ class MotionCommand(CommandTerm):
     return pos, quat_mul(dq, ref_quat)
 
   # -- sampling --------------------------------------------------------------------------------
-  def _record_failures(self, env_ids: torch.Tensor) -> None:
+  def _record_failures(self, mask: torch.Tensor) -> None:
     tm = getattr(self.env, "termination_manager", None)
     terminated = getattr(tm, "terminated", None)
     if terminated is None:
       return
-    failed = terminated[env_ids].float()
-    clip, frame = self.clip[env_ids], self.frame[env_ids]
+    failed = (terminated & mask).float()
+    clip, frame = self.clip, self.frame
     bins = self.bins_per_clip[clip]
     local = torch.minimum(frame * bins // self.library.clip_length[clip].clamp(min=1), bins - 1)
     self._step_failures.index_add_(0, self.bin_offset[clip] + local, failed)
 
   def sample(self, env_ids: torch.Tensor) -> None:
     """Draw (clip, start frame) for env_ids by the adaptive bin weights; counts their failures first."""
-    self._record_failures(env_ids)
-    weights = self.bin_failures + self.cfg.uniform_ratio / self.bin_failures.numel()
-    bins = torch.multinomial(weights / weights.sum(), env_ids.numel(), replacement=True)
+    mask = torch.zeros_like(self._fresh).index_fill_(0, env_ids, True)
+    self.sample_where(mask)
+
+  def sample_where(self, mask: torch.Tensor) -> None:
+    """sample() for the worlds where mask is set. Every world draws and only those keep the draw:
+    no host read of which worlds they are, so a captured reset replays it."""
+    self._record_failures(mask)
+    n = mask.numel()
+    cdf = torch.cumsum(self.sampling_weights(), 0)
+    u = torch.rand(n, device=mask.device) * cdf[-1]
+    bins = torch.searchsorted(cdf, u[:, None]).squeeze(1).clamp(max=cdf.numel() - 1)
     clip = self.clip_of_bin[bins]
-    local = (bins - self.bin_offset[clip]).float() + torch.rand(env_ids.numel(), device=bins.device)
+    local = (bins - self.bin_offset[clip]).float() + torch.rand(n, device=mask.device)
     last = (self.library.clip_length[clip] - 1).float()
-    frame = (local / self.bins_per_clip[clip].float() * last).long()
-    self.clip[env_ids] = clip
-    self.frame[env_ids] = torch.minimum(frame, last.long())
-    self._fresh[env_ids] = True
+    frame = torch.minimum((local / self.bins_per_clip[clip].float() * last).long(), last.long())
+    self.clip.copy_(torch.where(mask, clip, self.clip))
+    self.frame.copy_(torch.where(mask, frame, self.frame))
+    self._fresh |= mask
 
   def sampling_weights(self) -> torch.Tensor:
     """Probability of each bin (all clips' bins in a row) being the next start."""
@@ -176,15 +190,7 @@ class MotionCommand(CommandTerm):
 
   def resample(self, env_mask: torch.Tensor) -> None:
     # Starts are drawn at reset (by reset_to_motion, or here if no event did); never by the timer.
-    pending = (env_mask & ~self._fresh).nonzero(as_tuple=False).squeeze(-1)
-    if pending.numel():
-      self.sample(pending)
-
-  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
-    log = super().reset(env_ids)
-    self._fresh[env_ids] = False
-    self._steps.index_fill_(0, env_ids, 0.0)
-    return log
+    self.sample_where(env_mask & ~self._fresh)
 
   def update(self, dt: float) -> None:
     lib = self.library
@@ -235,6 +241,13 @@ class MotionCommandCfg(CommandTermCfg):
   """Per-step weight of new failures in the bins' moving average."""
   uniform_ratio: float = 0.1
   """Share of the sampling weight spread evenly over all bins."""
+
+  def preflight(self) -> None:
+    """Cheap checks before an env is built: the clips named by `motions` exist (MotionFormatError)."""
+    for path in motion_files(self.motions):
+      if not path.is_file():
+        raise MotionFormatError(f"commands.motion.motions: {path}: no such reference-motion file or folder "
+                                "(give a folder of .npz clips, e.g. demos/walkgrab, or a list of files)")
 
 
 def _positions(wanted: tuple[str, ...], names: list[str], kind: str, owner: str) -> list[int]:

@@ -7,7 +7,9 @@ files stay small.
 
 Fields of a file (T frames, J joints of an entity; quaternions w, x, y, z; world frame):
 
-    format_version          ()        int, FORMAT_VERSION
+    format_version          ()        int, FORMAT_VERSION (version 1 files are read too)
+    position_step           ()        float64, quantization step of positions, angles, quaternions
+    velocity_step           ()        float64, quantization step of velocities
     fps                     ()        int, frames per second: the control rate of the env that recorded it
     meta                    ()        str, JSON: task, seed, operator settings, outcome
     entities                (E,)      str, entity names; 'robot' first
@@ -19,6 +21,11 @@ Fields of a file (T frames, J joints of an entity; quaternions w, x, y, z; world
     <entity>/root_lin_vel   (T, 3)    float32, world frame [m/s]
     <entity>/root_ang_vel   (T, 3)    float32, world frame [rad/s] (MuJoCo's free-joint qvel holds it
                                       in the body frame; the recorder rotates it)
+
+Version 2 stores each trajectory field as int32 frame-to-frame differences of round(value / step)
+(the first row holds the first frame): smooth motion then compresses to about half of float32 in
+the .npz, for an error of at most half a step (POSITION_STEP, VELOCITY_STEP: 5 micrometres or
+microradians, 0.05 mm/s), far below what the simulation resolves. Version 1 stored float32 as is.
 
 An entity without a free root (the fridge) has no root_* fields; one without joints (a bottle) has
 J = 0. `load_clip` checks every field and refuses a file with a clear message that names the file
@@ -34,7 +41,12 @@ from typing import Any
 
 import numpy as np
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
+POSITION_STEP = 1e-5
+"""Quantization step of positions [m], angles [rad] and quaternion components in version 2 files."""
+VELOCITY_STEP = 1e-4
+"""Quantization step of linear [m/s] and angular [rad/s] velocities in version 2 files."""
 QUAT_TOLERANCE = 1e-3
 """Largest | |q| - 1 | accepted for a stored quaternion."""
 _ROOT_FIELDS = {"root_pos": 3, "root_quat": 4, "root_lin_vel": 3, "root_ang_vel": 3}
@@ -91,7 +103,7 @@ class MotionClip:
 
 
 def save_clip(clip: MotionClip, path: str | Path) -> Path:
-  """Write `clip` as one compressed .npz (float32 arrays); validates it first, as load_clip would."""
+  """Write `clip` as one compressed version 2 .npz; validates it first, as load_clip would."""
   path = Path(path)
   arrays: dict[str, np.ndarray] = {
     "format_version": np.array(FORMAT_VERSION),
@@ -107,6 +119,14 @@ def save_clip(clip: MotionClip, path: str | Path) -> Path:
       for key in _ROOT_FIELDS:
         arrays[f"{name}/{key}"] = np.asarray(getattr(motion.root, key.removeprefix("root_")), dtype=np.float32)
   _validate(arrays, str(path), fps=None, joint_names=None)
+  arrays["position_step"], arrays["velocity_step"] = np.array(POSITION_STEP), np.array(VELOCITY_STEP)
+  for key in _trajectory_keys(arrays):
+    value = arrays[key].astype(np.float64)
+    q = np.round(value / _step(arrays, key)).astype(np.int64)
+    if q.size and np.abs(q).max() >= 2**31 // 2:
+      raise MotionFormatError(f"{path}: field {key!r}: values up to {np.abs(value).max():.3g} do not fit the "
+                              "int32 encoding; a clip holds positions within kilometres and sane velocities")
+    arrays[key] = np.diff(q, axis=0, prepend=np.zeros((1, q.shape[1]), np.int64)).astype(np.int32)
   path.parent.mkdir(parents=True, exist_ok=True)
   tmp = path.with_name(path.name + ".tmp.npz")
   np.savez_compressed(tmp, **arrays)
@@ -125,6 +145,7 @@ def load_clip(path: str | Path, fps: int | None = None, joint_names: tuple[str, 
       arrays = {key: data[key] for key in data.files}
   except (OSError, ValueError, EOFError) as err:
     raise MotionFormatError(f"{path}: not a readable .npz reference-motion file ({err})") from None
+  _decode(arrays, str(path))
   _validate(arrays, str(path), fps, joint_names)
   entities = {}
   for name in arrays["entities"].tolist():
@@ -142,6 +163,34 @@ def load_clip(path: str | Path, fps: int | None = None, joint_names: tuple[str, 
   return MotionClip(fps=int(arrays["fps"]), robot=robot, objects=entities, meta=meta)
 
 
+def _trajectory_keys(arrays: dict[str, np.ndarray]) -> list[str]:
+  fields = (*_JOINT_FIELDS, *_ROOT_FIELDS)
+  return [k for k in arrays if "/" in k and k.split("/", 1)[1] in fields]
+
+
+def _step(arrays: dict[str, np.ndarray], key: str) -> float:
+  return float(arrays["velocity_step" if key.endswith("_vel") else "position_step"])
+
+
+def _decode(arrays: dict[str, np.ndarray], where: str) -> None:
+  """Turn a version 2 file's quantized differences back into float32 trajectories, in place."""
+  version = arrays.get("format_version")
+  if version is None or version.shape != () or int(version) not in READABLE_VERSIONS:
+    found = None if version is None else version.tolist()
+    raise MotionFormatError(f"{where}: field 'format_version': is {found}, this reader reads versions {READABLE_VERSIONS}")
+  if int(version) == 1:
+    return
+  for key in ("position_step", "velocity_step"):
+    step = arrays.get(key)
+    if step is None or step.shape != () or not float(step) > 0:
+      raise MotionFormatError(f"{where}: field {key!r}: a version 2 file needs a positive scalar step")
+  for key in _trajectory_keys(arrays):
+    value = arrays[key]
+    if value.dtype != np.int32:
+      raise MotionFormatError(f"{where}: field {key!r}: has dtype {value.dtype}, version 2 stores int32 differences")
+    arrays[key] = (np.cumsum(value.astype(np.int64), axis=0) * _step(arrays, key)).astype(np.float32)
+
+
 def _validate(arrays: dict[str, np.ndarray], where: str, fps: int | None, joint_names: tuple[str, ...] | None) -> None:
   def fail(key: str, message: str) -> None:
     raise MotionFormatError(f"{where}: field {key!r}: {message}")
@@ -152,8 +201,8 @@ def _validate(arrays: dict[str, np.ndarray], where: str, fps: int | None, joint_
     return arrays[key]
 
   version = need("format_version")
-  if version.shape != () or int(version) != FORMAT_VERSION:
-    fail("format_version", f"is {version.tolist()}, this reader reads version {FORMAT_VERSION}")
+  if version.shape != () or int(version) not in READABLE_VERSIONS:
+    fail("format_version", f"is {version.tolist()}, this reader reads versions {READABLE_VERSIONS}")
   file_fps = need("fps")
   if file_fps.shape != () or not np.issubdtype(file_fps.dtype, np.integer) or int(file_fps) <= 0:
     fail("fps", f"must be a positive integer, got {file_fps.tolist()}")

@@ -6,14 +6,14 @@ solution, not from the measured arm, so the commanded targets form a smooth traj
 servos follow. Joint ranges and a joint-speed limit hold exactly (mink's QP limits).
 
 mink solves one configuration at a time on the CPU: about 0.3 ms per iteration for the 7-DoF arm, so
-a few dozen worlds cost a few milliseconds per control step.
+a few dozen worlds cost a few milliseconds per control step. mink (and its QP solver) is imported
+when an ArmIk is made, so importing the tasks does not need it (the training machines record nothing).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mink
 import mujoco
 import numpy as np
 
@@ -50,6 +50,9 @@ class ArmIk:
     self.dof_adr = np.array([model.jnt_dofadr[j] for j in ids])
     moving = {int(d) for d in self.dof_adr}
     frozen = [d for d in range(model.nv) if d not in moving]
+    import mink
+
+    self._mink = mink
     self._configs = [mink.Configuration(model) for _ in range(num_worlds)]
     self._frame = mink.FrameTask(cfg.frame, "body", position_cost=cfg.position_cost,
                                  orientation_cost=cfg.orientation_cost, lm_damping=1.0)
@@ -84,6 +87,7 @@ class ArmIk:
     q[self._clamp_adr] = np.clip(q[self._clamp_adr], self._clamp_low, self._clamp_high)
     q[self.qpos_adr] = self._solution[world]
     config.update(q)
+    mink = self._mink
     self._frame.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(np.asarray(quat, float)), np.asarray(pos, float)))
     home = q.copy()
     home[self.qpos_adr] = self._home[world][self.qpos_adr]

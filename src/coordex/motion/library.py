@@ -16,14 +16,9 @@ from coordex.motion.kinematics import forward_kinematics
 
 
 def _resolve(path: str | Path) -> Path:
-  """A path as given, or, if it is relative and not there, under the package's assets folder."""
-  from coordex.assets import assets_dir
+  from coordex.assets import resolve_asset_path
 
-  path = Path(path)
-  if path.is_absolute() or path.exists():
-    return path
-  packaged = assets_dir() / path
-  return packaged if packaged.exists() else path
+  return resolve_asset_path(path)
 
 
 def motion_files(source: str | Path | tuple[str, ...] | list[str]) -> list[Path]:

@@ -19,6 +19,22 @@ class MlpCfg:
   """Empirical normalization of the input observations."""
 
 
+def _runner_keys(cfg: Any) -> dict[str, Any]:
+  """The runner settings every stage shares."""
+  return {"num_steps_per_env": cfg.num_steps_per_env, "save_interval": cfg.save_interval, "run_name": cfg.run_name,
+          "logger": "tensorboard", "check_for_nan": True}
+
+
+def _mlp_model(cfg: Any, init_std: float | None) -> dict[str, Any]:
+  """rsl-rl's model entry (MLPModel unless the config names its class); with init_std, a Gaussian output
+  distribution of that initial std."""
+  out = {"class_name": "MLPModel", **dataclasses.asdict(cfg)}
+  out.update({k: list(v) for k, v in out.items() if isinstance(v, tuple)})
+  if init_std is not None:
+    out["distribution_cfg"] = {"class_name": "GaussianDistribution", "init_std": init_std}
+  return out
+
+
 @dataclass
 class PpoAlgorithmCfg:
   """PPO hyperparameters (names as in rsl-rl)."""
@@ -54,7 +70,8 @@ class PpoRunnerCfg:
   """Suffix of the run folder."""
   init_noise_std: float = 1.0
   """Initial standard deviation of the Gaussian action distribution."""
-  actor: MlpCfg = field(default_factory=MlpCfg)
+  actor: MlpCfg | CoordinatedActorCfg = field(default_factory=MlpCfg)
+  """The actor model: an MLP, or the coordinated residual actor of the downstream tasks."""
   critic: MlpCfg = field(default_factory=MlpCfg)
   algorithm: PpoAlgorithmCfg = field(default_factory=PpoAlgorithmCfg)
   actor_obs_groups: tuple[str, ...] = ("actor",)
@@ -64,20 +81,127 @@ class PpoRunnerCfg:
 
   def to_rsl_rl(self) -> dict[str, Any]:
     def model(cfg: MlpCfg, stochastic: bool) -> dict[str, Any]:
-      out = {"class_name": "MLPModel", **dataclasses.asdict(cfg)}
-      out["hidden_dims"] = list(cfg.hidden_dims)
-      if stochastic:
-        out["distribution_cfg"] = {"class_name": "GaussianDistribution", "init_std": self.init_noise_std}
-      return out
+      return _mlp_model(cfg, self.init_noise_std if stochastic else None)
 
     return {
-      "num_steps_per_env": self.num_steps_per_env,
-      "save_interval": self.save_interval,
-      "run_name": self.run_name,
-      "logger": "tensorboard",
-      "check_for_nan": True,
+      **_runner_keys(self),
       "obs_groups": {"actor": list(self.actor_obs_groups), "critic": list(self.critic_obs_groups)},
       "actor": model(self.actor, stochastic=True),
       "critic": model(self.critic, stochastic=False),
       "algorithm": {"class_name": "PPO", **dataclasses.asdict(self.algorithm)},
     }
+
+
+@dataclass
+class LatentVaeCfg:
+  """The latent student (coordex.priors.latent_vae.LatentVae)."""
+
+  latent_dim: int = 16
+  """Size of z (body 16, hand 12)."""
+  hidden_dims: tuple[int, ...] = (512, 256, 128)
+  """Hidden widths of the encoder, the prior and the decoder alike."""
+  activation: str = "elu"
+  obs_normalization: bool = True
+  logvar_range: tuple[float, float] = (-5.0, 2.0)
+  """Clamp of both Gaussians' log-variances (PULSE's)."""
+
+
+@dataclass
+class VaeDistillationCfg:
+  """coordex.priors.distillation.VaeDistillation settings (paper App. A.3)."""
+
+  num_learning_epochs: int = 5
+  gradient_length: int = 16
+  """Rollout-step batches per optimizer step; a shorter last group is stepped too."""
+  learning_rate: float = 2.0e-4
+  max_grad_norm: float = 1.0
+  action_weight: float = 1.0
+  smoothness_weight: float = 0.005
+  kl_weight: tuple[float, float] = (1.0e-3, 1.0e-4)
+  """KL(q || p) weight at the start and at the end of the annealing."""
+  kl_anneal_updates: tuple[int, int] = (15000, 20000)
+  """Updates between which the KL weight moves linearly (the count is saved with the run)."""
+
+
+@dataclass
+class DistillationRunnerCfg:
+  """A distillation stage: a frozen PPO teacher labels every step while the latent student acts.
+
+  The teacher is an artifact (a run folder or checkpoint of a PPO stage, shipped or not); it is checked
+  by what it consumes and produces (the size of its observation groups and of its actions) against
+  this env, not by task name.
+  """
+
+  teacher: str = ""
+  """Run folder or model_<it>.pt of the teacher; relative paths not found are looked up under assets/."""
+  num_steps_per_env: int = 24
+  max_iterations: int = 30000
+  save_interval: int = 500
+  experiment_name: str = ""
+  run_name: str = ""
+  teacher_model: MlpCfg = field(default_factory=lambda: MlpCfg(hidden_dims=(1024, 512, 256)))
+  """Must rebuild the teacher's actor exactly (its checkpoint is loaded strictly)."""
+  student: LatentVaeCfg = field(default_factory=LatentVaeCfg)
+  algorithm: VaeDistillationCfg = field(default_factory=VaeDistillationCfg)
+  teacher_obs_groups: tuple[str, ...] = ("actor",)
+  """Observation groups the teacher's actor reads (the teacher task's actor group)."""
+  student_obs_groups: tuple[str, ...] = ("goal", "prior")
+  """Groups the encoder reads: the goal, then the proprioception."""
+  prior_obs_groups: tuple[str, ...] = ("prior",)
+  """Groups the prior and the decoder read (the prior artifact's input)."""
+
+  def teacher_checkpoint(self):
+    """The teacher's checkpoint file, or ValueError naming agent.teacher and what is wrong."""
+    from coordex.assets import resolve_asset_path
+    from coordex.train.checkpoint import RUN_FILE, latest_checkpoint
+
+    if not self.teacher:
+      raise ValueError("agent.teacher is empty: give the run folder or checkpoint of the PPO teacher to distill, "
+                       "e.g. agent.teacher=policies/body_tracking_walkgrab")
+    path = resolve_asset_path(self.teacher)
+    if not path.exists():
+      raise ValueError(f"agent.teacher={self.teacher}: no such run folder or checkpoint (relative paths are also "
+                       "looked up under assets/)")
+    try:
+      checkpoint = latest_checkpoint(path)
+    except FileNotFoundError as err:
+      raise ValueError(f"agent.teacher={self.teacher}: {err}") from None
+    if not (checkpoint.parent / RUN_FILE).is_file():
+      raise ValueError(f"agent.teacher={self.teacher}: {checkpoint.parent} has no {RUN_FILE} (not a coordex-train run)")
+    return checkpoint
+
+  def preflight(self) -> None:
+    self.teacher_checkpoint()
+
+  def to_rsl_rl(self) -> dict[str, Any]:
+    # The teacher's std parameter exists only so that its PPO checkpoint loads strictly.
+    teacher = _mlp_model(self.teacher_model, init_std=1.0)
+    student = {"class_name": "coordex.priors.latent_vae:LatentVae", **dataclasses.asdict(self.student),
+               "prior_obs_groups": list(self.prior_obs_groups)}
+    student["hidden_dims"] = list(self.student.hidden_dims)
+    student["logvar_range"] = list(self.student.logvar_range)
+    algorithm = {"class_name": "coordex.priors.distillation:VaeDistillation", **dataclasses.asdict(self.algorithm)}
+    return {
+      **_runner_keys(self),
+      "obs_groups": {"student": list(self.student_obs_groups), "teacher": list(self.teacher_obs_groups)},
+      "student": student,
+      "teacher": teacher,
+      "algorithm": algorithm,
+    }
+
+
+@dataclass
+class CoordinatedActorCfg:
+  """The coordinated latent residual actor (coordex.policies.coordinated_actor), as a PPO actor."""
+
+  class_name: str = "coordex.policies.coordinated_actor:CoordinatedActor"
+  body_dim: int = 16
+  """The first body_dim actions are the body residual, the rest the hand's."""
+  body_groups: tuple[str, ...] = ("body_prior", "body_prior_mean")
+  """Groups the body head reads besides the trunk's output."""
+  hand_groups: tuple[str, ...] = ("hand_prior", "hand_prior_mean", "hand_object")
+  """Groups the hand head reads besides the trunk's output."""
+  trunk_dims: tuple[int, ...] = (512, 256)
+  head_dims: tuple[int, ...] = (256, 128)
+  activation: str = "elu"
+  obs_normalization: bool = True

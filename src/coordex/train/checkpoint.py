@@ -75,11 +75,12 @@ def check_compatible(info: dict[str, Any], obs_dims: dict[str, int], action_dim:
 
 def require_training_state(checkpoint: Path) -> None:
   """Refuse to resume from a checkpoint without optimizer state (the shipped, play-only policies)."""
-  import torch
+  from coordex.train.compact import read_checkpoint
 
-  saved = torch.load(str(checkpoint), map_location="cpu", weights_only=False)
+  saved = read_checkpoint(checkpoint)
   if "optimizer_state_dict" not in saved:
     raise ValueError(
       f"{checkpoint} holds no optimizer state (a shipped policy, for coordex-play and coordex-eval): "
-      "resume from a checkpoint that coordex-train wrote, or start a new run"
+      "resume from a checkpoint that coordex-train wrote, or start a new run from its weights with "
+      f"init={checkpoint.parent}"
     )

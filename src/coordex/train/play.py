@@ -11,6 +11,7 @@ import torch
 from coordex.envs.registry import TaskCfg
 from coordex.envs.rl_env import ManagerBasedRlEnv
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
+from coordex.train.agent_cfg import DistillationRunnerCfg
 from coordex.train.checkpoint import check_compatible
 from coordex.train.runner import CoordexRunner
 
@@ -20,8 +21,9 @@ def load_policy(env: ManagerBasedRlEnv, cfg: TaskCfg, checkpoint: Path, info: di
   vec_env = RslRlVecEnv(env)
   check_compatible(info, env.observation_manager.group_dims, vec_env.num_actions, cfg.task_name)
   runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=None, device=str(env.device))
-  # The actor alone: shipped policies leave out the optimizer state that only resuming needs.
-  runner.load(str(checkpoint), load_cfg={"actor": True}, map_location=str(env.device))
+  # The policy alone (a PPO actor, a distilled student): shipped policies leave out the optimizer state.
+  load_cfg = {"student": True} if isinstance(cfg.agent, DistillationRunnerCfg) else {"actor": True}
+  runner.load(str(checkpoint), load_cfg=load_cfg, map_location=str(env.device))
   return vec_env, runner.get_inference_policy(device=str(env.device))
 
 

@@ -25,6 +25,8 @@ from coordex.train.checkpoint import (
   require_training_state,
   write_run_files,
 )
+from coordex.train.agent_cfg import DistillationRunnerCfg
+from coordex.train.compact import read_checkpoint
 from coordex.train.distributed import rank_info
 
 
@@ -35,7 +37,7 @@ def seed_everything(seed: int) -> None:
 
 
 class IncompatibleInit(ValueError):
-  """The init= checkpoint does not fit the run's actor and critic."""
+  """The init= checkpoint does not fit the run's actor and critic, or the teacher does not fit the env."""
 
 
 class Terminated(KeyboardInterrupt):
@@ -74,6 +76,13 @@ class CoordexRunner(OnPolicyRunner):
         raise TimeBudgetReached
 
     self.logger.log = log
+
+  def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None) -> dict:
+    """rsl-rl's load, reading compact checkpoints too and refusing unreadable files with their path."""
+    saved = read_checkpoint(path, map_location or str(self.device))
+    if self.alg.load(saved, load_cfg, strict):
+      self.current_learning_iteration = saved["iter"]
+    return saved.get("infos")
 
   def save(self, path: str, infos: dict | None = None) -> None:
     """rsl-rl's save, written atomically: a kill mid-write leaves the previous checkpoints and no half file."""
@@ -124,12 +133,37 @@ def _init_weights(runner: CoordexRunner, init: Path, obs_dims: dict[str, int], a
       f"init={init}: its sizes (obs {info['obs_dims']}, actions {info['action_dim']}) differ from this env's "
       f"(obs {obs_dims}, actions {action_dim}); initialize from a run with the same observation and action sizes"
     )
-  saved = torch.load(str(checkpoint), map_location=str(runner.device), weights_only=False)
+  saved = read_checkpoint(checkpoint, runner.device)
   try:
     runner.alg.load(saved, load_cfg={"actor": True, "critic": True}, strict=True)
   except (KeyError, RuntimeError) as err:
     raise IncompatibleInit(f"init={init}: {checkpoint} does not fit this run's actor and critic ({err})") from None
   print(f"initialized actor and critic from {checkpoint} ({info['task']}); optimizer and iterations start fresh")
+
+
+def _load_teacher(runner: CoordexRunner, agent: DistillationRunnerCfg, obs_dims: dict[str, int], action_dim: int) -> None:
+  """Load the frozen teacher, checked by what it reads and writes: its actor's input size (from its run
+  file and from the checkpoint's first layer) against this env's teacher groups, and its action size."""
+  checkpoint = agent.teacher_checkpoint()
+  info = read_run_info(checkpoint)
+  missing = [g for g in agent.teacher_obs_groups if g not in obs_dims]
+  if missing:
+    raise IncompatibleInit(f"agent.teacher_obs_groups {missing} are not observation groups of this env {sorted(obs_dims)}")
+  want = sum(obs_dims[g] for g in agent.teacher_obs_groups)
+  saved = read_checkpoint(checkpoint, runner.device)
+  first = saved["actor_state_dict"].get("mlp.0.weight")
+  reads = None if first is None else int(first.shape[1])
+  writes = info.get("action_dim")
+  if reads != want or writes != action_dim:
+    raise IncompatibleInit(
+      f"agent.teacher={agent.teacher}: its actor reads {reads} observations and writes {writes} actions "
+      f"({info['task']}), this env gives {want} from {list(agent.teacher_obs_groups)} and takes {action_dim}"
+    )
+  try:
+    runner.alg.load(saved, load_cfg={"teacher": True}, strict=True)
+  except (KeyError, RuntimeError) as err:
+    raise IncompatibleInit(f"agent.teacher={agent.teacher}: {checkpoint} does not fit agent.teacher_model ({err})") from None
+  print(f"teacher: {checkpoint} ({info['task']}), frozen", flush=True)
 
 
 def _main_thread() -> bool:
@@ -185,13 +219,20 @@ def train(
     # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
     runner.current_learning_iteration += 1
     print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
+  distilling = isinstance(cfg.agent, DistillationRunnerCfg)
   if init is not None:
+    if distilling:
+      raise IncompatibleInit("init= starts a PPO run from weights; a distillation run starts from its agent.teacher")
     _init_weights(runner, init, obs_dims, vec_env.num_actions)
+  if distilling and checkpoint is None:  # a resumed distillation run has its teacher in the checkpoint
+    _load_teacher(runner, cfg.agent, obs_dims, vec_env.num_actions)
   first_it = runner.current_learning_iteration
   remaining = cfg.agent.max_iterations - first_it
   start = time.time()
   previous = signal.signal(signal.SIGTERM, _raise_terminated) if _main_thread() else None
   try:
+    if distilling and not runner.alg.teacher_loaded:
+      raise IncompatibleInit("the distillation run has no teacher loaded; give agent.teacher")
     if remaining > 0:
       runner.learn(num_learning_iterations=remaining, init_at_random_ep_len=checkpoint is None)
     else:
@@ -209,6 +250,13 @@ def train(
       signal.signal(signal.SIGTERM, previous)
   done = runner.current_learning_iteration + 1 - first_it if remaining > 0 else 0
   print(f"trained {done} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
-  if export_onnx and ranks.is_main:
+  if distilling and ranks.is_main:
+    from coordex.train.prior_export import write_prior
+
+    source = {"task": cfg.task_name, "run": str(run_dir), "iteration": runner.current_learning_iteration,
+              "teacher": cfg.agent.teacher}
+    out = write_prior(env, cfg.agent, runner.alg.get_policy(), run_dir / "prior", source)
+    print(f"prior: {out} (prior and decoder, frozen; load with coordex.priors.artifact.load_prior)", flush=True)
+  if export_onnx and ranks.is_main and not distilling:  # a student is exported as its prior artifact
     runner.export_policy_to_onnx(str(run_dir / "exported"), filename="policy.onnx")
   return run_dir

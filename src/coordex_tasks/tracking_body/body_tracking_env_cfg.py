@@ -83,17 +83,31 @@ _MOTION = {"command": "motion"}
 
 
 @dataclass
-class BodyTrackingActorObs(ObsGroupCfg):
+class BodyGoalObs(ObsGroupCfg):
+  """The actor's goal part (64): the command and the reference anchor orientation."""
+
   enable_corruption: bool = True
   command: ObsTermCfg = term(ObsTermCfg, func=mdp.generated_commands, params={"command": "motion"})
   motion_anchor_ori_b: ObsTermCfg = term(ObsTermCfg, func=tracking.motion_anchor_ori_b, params=_MOTION,
                                          noise=UniformNoiseCfg(-0.05, 0.05))
+
+
+@dataclass
+class BodyProprioObs(ObsGroupCfg):
+  """The actor's proprioceptive part (450, the 5-frame history): the body prior's input."""
+
+  enable_corruption: bool = True
   base_ang_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.base_ang_vel, noise=UniformNoiseCfg(-0.2, 0.2), history_length=5)
   joint_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_BODY, noise=UniformNoiseCfg(-0.01, 0.01),
                                history_length=5)
   joint_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_BODY, noise=UniformNoiseCfg(-0.5, 0.5),
                                history_length=5)
   actions: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action, history_length=5)
+
+
+@dataclass
+class BodyTrackingActorObs(BodyProprioObs, BodyGoalObs):
+  """Goal then proprioception (514); dataclass fields follow the bases from the last one."""
 
 
 @dataclass

@@ -77,15 +77,29 @@ _MOTION = {"command": "motion"}
 
 
 @dataclass
-class HandTrackingActorObs(ObsGroupCfg):
+class HandGoalObs(ObsGroupCfg):
+  """The actor's goal part (120): keypoint and keypoint-velocity targets, the reference wrist."""
+
   enable_corruption: bool = True
   keypoint_targets: ObsTermCfg = term(ObsTermCfg, func=hand.keypoint_targets_w, params={"names": KEYPOINTS})
   keypoint_velocity_targets: ObsTermCfg = term(ObsTermCfg, func=hand.keypoint_velocity_targets, params=_MOTION)
   reference_wrist: ObsTermCfg = term(ObsTermCfg, func=hand.reference_wrist_in_wrist, params=_MOTION)
+
+
+@dataclass
+class HandProprioObs(ObsGroupCfg):
+  """The actor's proprioceptive part (66): the hand prior's input."""
+
+  enable_corruption: bool = True
   wrist_velocity: ObsTermCfg = term(ObsTermCfg, func=hand.wrist_velocity_b, noise=UniformNoiseCfg(-0.05, 0.05))
   joint_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, noise=UniformNoiseCfg(-0.01, 0.01))
   joint_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, noise=UniformNoiseCfg(-0.5, 0.5))
   actions: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
+
+
+@dataclass
+class HandTrackingActorObs(HandProprioObs, HandGoalObs):
+  """Goal then proprioception (186); dataclass fields follow the bases from the last one."""
 
 
 @dataclass

@@ -1,0 +1,1 @@
+"""Policy models for the downstream tasks (rsl-rl models chosen by class_name)."""

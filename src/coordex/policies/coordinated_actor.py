@@ -1,0 +1,76 @@
+"""The coordinated latent residual actor (paper §3.2, eq. coord_policy): a shared trunk over everything
+the policy observes, then a body head and a hand head that also see their own parts again.
+
+    c    = trunk(s_b, s_h, s_task, s_ho, mu_b, mu_h, dz_{t-1})        [512, 256]
+    dz_b = tanh(body_head(c, s_b, mu_b))                              [256, 128] -> 16
+    dz_h = tanh(hand_head(c, s_h, mu_h, s_ho))                        [256, 128] -> 12
+
+An rsl-rl MLPModel whose `mlp` is this network: the observation groups are concatenated and
+normalized as for any MLPModel, each head reads the normalized columns of its groups, and the
+Gaussian distribution (initial std 0.22) samples around the tanh mean. Export (ONNX, JIT) works
+as for an MLPModel, because the network takes the one normalized vector.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import MLP
+from rsl_rl.utils import resolve_nn_activation
+
+
+class CoordinatedNet(nn.Module):
+  def __init__(self, obs_dim: int, body_columns: torch.Tensor, hand_columns: torch.Tensor, body_dim: int, hand_dim: int,
+               trunk_dims: tuple[int, ...], head_dims: tuple[int, ...], activation: str):
+    super().__init__()
+    self.register_buffer("body_columns", body_columns)
+    self.register_buffer("hand_columns", hand_columns)
+    self.trunk = nn.Sequential(MLP(obs_dim, trunk_dims[-1], trunk_dims[:-1], activation), resolve_nn_activation(activation))
+    self.body_head = MLP(trunk_dims[-1] + body_columns.numel(), body_dim, head_dims, activation)
+    self.hand_head = MLP(trunk_dims[-1] + hand_columns.numel(), hand_dim, head_dims, activation)
+
+  def forward(self, x: torch.Tensor) -> torch.Tensor:
+    c = self.trunk(x)
+    body = self.body_head(torch.cat([c, x[..., self.body_columns]], dim=-1))
+    hand = self.hand_head(torch.cat([c, x[..., self.hand_columns]], dim=-1))
+    return torch.tanh(torch.cat([body, hand], dim=-1))
+
+
+class CoordinatedActor(MLPModel):
+  def __init__(
+    self,
+    obs: TensorDict,
+    obs_groups: dict[str, list[str]],
+    obs_set: str,
+    output_dim: int,
+    body_dim: int = 16,
+    body_groups: tuple[str, ...] | list[str] = ("body_prior", "body_prior_mean"),
+    hand_groups: tuple[str, ...] | list[str] = ("hand_prior", "hand_prior_mean", "hand_object"),
+    trunk_dims: tuple[int, ...] | list[int] = (512, 256),
+    head_dims: tuple[int, ...] | list[int] = (256, 128),
+    activation: str = "elu",
+    obs_normalization: bool = True,
+    distribution_cfg: dict | None = None,
+  ) -> None:
+    if not 0 < body_dim < output_dim:
+      raise ValueError(f"body_dim={body_dim} must leave the hand part of the {output_dim} actions non-empty")
+    super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims=(1,), activation=activation,
+                     obs_normalization=obs_normalization, distribution_cfg=distribution_cfg)
+    groups = list(self.obs_groups)
+    missing = [g for g in (*body_groups, *hand_groups) if g not in groups]
+    if missing:
+      raise ValueError(f"head groups {missing} are not among the {obs_set} observation groups {groups}")
+    start, cols = 0, {}
+    for g in groups:
+      width = int(obs[g].shape[-1])
+      cols[g] = torch.arange(start, start + width)
+      start += width
+
+    def columns(names) -> torch.Tensor:
+      return torch.cat([cols[g] for g in names]) if names else torch.zeros(0, dtype=torch.long)
+
+    self.mlp = CoordinatedNet(self.obs_dim, columns(body_groups), columns(hand_groups), body_dim, output_dim - body_dim,
+                              tuple(trunk_dims), tuple(head_dims), activation)

@@ -1,0 +1,38 @@
+"""HandPrior: the floating-hand tracking teacher distilled into the 12-d latent WUJI hand prior.
+
+The env is HandTracking's. The frozen teacher reads its actor group (186); the student reads its two
+parts, `goal` (keypoint targets, keypoint velocity targets and the reference wrist, 120) and `prior`
+(wrist velocity in the wrist frame, finger positions relative to default, finger velocities, last
+action: 66), the prior's and decoder's input. PIPELINE-FACTS §4.1: latent 12, lr 5e-4, KL 1e-2 ->
+1e-3 over updates 15k-25k; the hand's network sizes are not given, so the body prior's
+[512, 256, 128] is used. The rest as BodyPrior (DistillationRunnerCfg's defaults).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from coordex.train.agent_cfg import DistillationRunnerCfg, LatentVaeCfg, VaeDistillationCfg
+from coordex_tasks.tracking_hand.hand_tracking_env_cfg import HandGoalObs, HandProprioObs, HandTrackingActorObs, HandTrackingCfg
+
+
+@dataclass
+class HandPriorObservations:
+  actor: HandTrackingActorObs = field(default_factory=HandTrackingActorObs)
+  """The teacher's input."""
+  goal: HandGoalObs = field(default_factory=HandGoalObs)
+  prior: HandProprioObs = field(default_factory=HandProprioObs)
+
+
+def hand_prior_agent() -> DistillationRunnerCfg:
+  return DistillationRunnerCfg(
+    teacher="policies/hand_tracking_wuji", experiment_name="hand_prior",
+    student=LatentVaeCfg(latent_dim=12, hidden_dims=(512, 256, 128)),
+    algorithm=VaeDistillationCfg(learning_rate=5.0e-4, kl_weight=(1.0e-2, 1.0e-3), kl_anneal_updates=(15000, 25000)),
+  )
+
+
+@dataclass
+class HandPriorCfg(HandTrackingCfg, task="HandPrior"):
+  observations: HandPriorObservations = field(default_factory=HandPriorObservations)
+  agent: DistillationRunnerCfg = field(default_factory=hand_prior_agent)

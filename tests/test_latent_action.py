@@ -1,0 +1,94 @@
+"""The prior folder a distillation run writes, and the frozen-prior latent action term that loads it:
+zero residual gives exactly the prior-mean decoding, the EMA, frozen weights through a PPO update,
+and priors that do not fit the env refused by what differs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from coordex.envs import ManagerBasedRlEnv, make_task_cfg
+from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
+from coordex.managers import ObsTermCfg
+from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action
+from coordex.priors.artifact import PriorArtifactError, load_prior
+from coordex.train.agent_cfg import MlpCfg, PpoAlgorithmCfg, PpoRunnerCfg
+from coordex.train.overrides import apply_overrides
+from coordex.train.runner import CoordexRunner, train
+
+TINY = ["scene.num_envs=2", "agent.max_iterations=1", "agent.num_steps_per_env=4", "device=cpu"]
+
+
+@pytest.fixture(scope="module")
+def prior_dir(tmp_path_factory) -> Path:
+  root = tmp_path_factory.mktemp("prior")
+  run = train(apply_overrides(make_task_cfg("BodyPrior"), TINY), TINY, log_root=root)
+  return run / "prior"
+
+
+def _env(prior: Path, **action) -> ManagerBasedRlEnv:
+  cfg = apply_overrides(make_task_cfg("BodyPrior"), TINY)
+  cfg.actions.joint_pos = LatentPriorActionCfg(prior=str(prior), **action)
+  # The prior reads the decoded action as its last action, as it did in distillation.
+  cfg.observations.prior.actions = ObsTermCfg(func=decoded_action, params={"term": "joint_pos"}, history_length=5)
+  cfg.observations.actor = None  # the teacher's group (it would list the 16-d latent action)
+  return ManagerBasedRlEnv(cfg)
+
+
+def test_the_distillation_run_writes_a_prior_that_says_what_it_reads_and_drives(prior_dir):
+  prior = load_prior(prior_dir)
+  spec = prior.spec
+  assert spec.input_layout == [("base_ang_vel", 15), ("joint_pos", 145), ("joint_vel", 145), ("actions", 145)]
+  assert spec.latent_dim == 16 and len(spec.joint_names) == 29 and spec.joint_names[0] == "left_hip_pitch_joint"
+  assert not any(p.requires_grad for p in prior.parameters())
+
+
+def test_zero_residual_drives_the_prior_mean_decoding_exactly(prior_dir):
+  env = _env(prior_dir)
+  term = env.action_manager.terms["joint_pos"]
+  prior = load_prior(prior_dir)
+  obs = env.obs["prior"].clone()
+  env.step(torch.zeros(env.num_envs, env.action_manager.action_dim))
+  expected = env.scene["robot"].default_joint_pos[:, term.joint_index] + term.action_scale * prior(obs)
+  torch.testing.assert_close(term.target, expected, rtol=0, atol=0)
+
+
+def test_ema_blends_new_targets_with_the_last_except_after_a_reset(prior_dir):
+  env = _env(prior_dir, ema=0.4)
+  term = env.action_manager.terms["joint_pos"]
+  zero = torch.zeros(env.num_envs, env.action_manager.action_dim)
+  env.step(zero)
+  first = term.target.clone()
+  prior, offset = load_prior(prior_dir), env.scene["robot"].default_joint_pos[:, term.joint_index]
+  obs = env.obs["prior"].clone()
+  env.step(zero)
+  raw = offset + term.action_scale * prior(obs)
+  torch.testing.assert_close(term.target, 0.4 * raw + 0.6 * first)
+  term.reset(torch.tensor([0]))
+  obs = env.obs["prior"].clone()
+  env.step(zero)
+  torch.testing.assert_close(term.target[0], (offset + term.action_scale * prior(obs))[0])
+
+
+def test_frozen_prior_weights_do_not_move_in_a_ppo_update(prior_dir):
+  env = _env(prior_dir)
+  term = env.action_manager.terms["joint_pos"]
+  before = {k: v.clone() for k, v in term.prior.state_dict().items()}
+  agent = PpoRunnerCfg(num_steps_per_env=4, actor=MlpCfg(hidden_dims=(32,)), critic=MlpCfg(hidden_dims=(32,)),
+                       algorithm=PpoAlgorithmCfg(num_mini_batches=1), actor_obs_groups=("prior",),
+                       critic_obs_groups=("prior",))
+  runner = CoordexRunner(RslRlVecEnv(env), agent.to_rsl_rl(), log_dir=None, device="cpu")
+  actor_before = [p.clone() for p in runner.alg.get_policy().parameters()]
+  runner.learn(num_learning_iterations=1)
+  assert any(not torch.equal(a, b) for a, b in zip(actor_before, runner.alg.get_policy().parameters()))
+  for key, value in term.prior.state_dict().items():
+    assert torch.equal(value, before[key]), f"frozen {key} changed"
+
+
+def test_priors_that_do_not_fit_are_refused_by_what_differs(prior_dir, tmp_path):
+  with pytest.raises(PriorArtifactError, match=r"reads \[\('base_ang_vel', 15\).*but observation group 'goal' is"):
+    _env(prior_dir, obs_group="goal")
+  with pytest.raises(PriorArtifactError, match="not a prior folder"):
+    _env(tmp_path)

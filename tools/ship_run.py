@@ -1,0 +1,52 @@
+"""Put a training run's latest checkpoint into assets/ in the compact form (coordex.train.compact).
+
+    python tools/ship_run.py logs/body_tracking/<run> assets/policies/body_tracking [--every 10]
+
+Writes model_<it>.pt (int8 weight matrices, no optimizer), the run's task.json and config.json, and
+learning_curve.csv (every Nth iteration of train.log). Any older model_*.pt in the destination is
+removed, so the folder holds one checkpoint. Continue training from it with
+`coordex-train task=<task> init=<destination>`; play and evaluate it like any run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from learning_curve import parse, write_curve  # noqa: E402
+
+from coordex.train.checkpoint import CONFIG_FILE, RUN_FILE, latest_checkpoint  # noqa: E402
+from coordex.train.compact import save_compact  # noqa: E402
+
+
+def main() -> None:
+  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser.add_argument("run", type=Path)
+  parser.add_argument("out", type=Path)
+  parser.add_argument("--every", type=int, default=10, help="keep every Nth iteration of the learning curve")
+  args = parser.parse_args()
+  if not (args.run / RUN_FILE).is_file():
+    raise SystemExit(f"error: {args.run} has no {RUN_FILE}: give a coordex-train run folder")
+  checkpoint = latest_checkpoint(args.run)
+  args.out.mkdir(parents=True, exist_ok=True)
+  for old in args.out.glob("model_*.pt"):
+    if old.name != checkpoint.name:
+      old.unlink()
+  out = save_compact(checkpoint, args.out / checkpoint.name)
+  for name in (RUN_FILE, CONFIG_FILE):
+    shutil.copyfile(args.run / name, args.out / name)
+  if (args.run / "prior").is_dir():  # a distillation run's frozen prior and decoder
+    shutil.copytree(args.run / "prior", args.out / "prior", dirs_exist_ok=True)
+  log = args.run / "train.log"
+  rows = parse(log.read_text()) if log.is_file() else []
+  if rows:
+    write_curve(rows, str(args.out / "learning_curve.csv"), args.every)
+  print(f"{checkpoint} -> {out} ({out.stat().st_size / 1e6:.1f} MB), {len(rows)} iterations in the learning curve")
+
+
+if __name__ == "__main__":
+  main()
