@@ -26,7 +26,7 @@ from coordex.train.checkpoint import (
   write_run_files,
 )
 from coordex.train.agent_cfg import DistillationRunnerCfg
-from coordex.train.compact import read_checkpoint
+from coordex.train.compact import CheckpointError, read_checkpoint
 from coordex.train.distributed import rank_info
 
 
@@ -80,7 +80,13 @@ class CoordexRunner(OnPolicyRunner):
   def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None) -> dict:
     """rsl-rl's load, reading compact checkpoints too and refusing unreadable files with their path."""
     saved = read_checkpoint(path, map_location or str(self.device))
-    if self.alg.load(saved, load_cfg, strict):
+    try:
+      resumed = self.alg.load(saved, load_cfg, strict)
+    except (KeyError, RuntimeError) as err:
+      # The checkpoint's own tensors against the models this env builds (a file copied into the wrong run).
+      detail = str(err).strip().splitlines()
+      raise CheckpointError(f"{path}: does not fit the models of this env ({detail[-1].strip() if detail else err})") from None
+    if resumed:
       self.current_learning_iteration = saved["iter"]
     return saved.get("infos")
 
