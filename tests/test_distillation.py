@@ -114,6 +114,14 @@ def test_body_prior_distills_the_shipped_teacher_and_resumes(tmp_path):
   train(_cfg("BodyPrior", more), more, resume=run)
   resumed = torch.load(run / "model_2.pt", weights_only=False)
   assert resumed["num_updates"] == 3  # the KL schedule continues where it stopped
+  # coordex-eval runs the student (encoder mean, decoded), loaded from the distillation checkpoint.
+  from coordex.train.checkpoint import latest_checkpoint, read_run_info
+  from coordex.train.evaluate import evaluate
+
+  checkpoint = latest_checkpoint(run)
+  short = [*overrides, "episode_length_s=0.25"]
+  result = evaluate(_cfg("BodyPrior", short), checkpoint, read_run_info(checkpoint), episodes=2)
+  assert result.episodes >= 2 and "motion/error_joint_pos" in result.metrics
 
 
 def test_a_teacher_of_other_sizes_is_refused_before_training(tmp_path):

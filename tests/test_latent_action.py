@@ -92,3 +92,22 @@ def test_priors_that_do_not_fit_are_refused_by_what_differs(prior_dir, tmp_path)
     _env(prior_dir, obs_group="goal")
   with pytest.raises(PriorArtifactError, match="not a prior folder"):
     _env(tmp_path)
+
+
+def test_the_prior_mean_rollout_evaluates_with_zero_actions(prior_dir, capsys):
+  from coordex.cli import eval as eval_cli
+
+  eval_cli.main(["task=BodyPriorRollout", f"actions.body.prior={prior_dir}", "episodes=2", "scene.num_envs=2",
+                 "episode_length_s=0.5", "device=cpu"])
+  out = capsys.readouterr().out
+  # "<n> episodes  failure rate <f>  mean return <r>  mean length <s> s"
+  summary = next(line for line in out.splitlines() if "failure rate" in line).split()
+  episodes, failure, length = int(summary[0]), float(summary[4]), float(summary[10])
+  assert episodes >= 2 and 0.0 <= failure <= 1.0 and 0.0 < length <= 0.5, summary
+
+
+def test_a_rollout_without_a_prior_stops_before_the_env_is_built():
+  from coordex.cli import eval as eval_cli
+
+  with pytest.raises(SystemExit, match="error: a latent action's prior is empty"):
+    eval_cli.main(["task=BodyPriorRollout", "device=cpu"])

@@ -126,11 +126,12 @@ def user_errors():
   """Turn errors in what the user gave (a bad motion file, an unreadable checkpoint) into one
   `error: ...` line and exit code 1; COORDEX_DEBUG=1 shows the traceback instead."""
   from coordex.motion.clip import MotionFormatError
+  from coordex.priors.artifact import PriorArtifactError
   from coordex.train.compact import CheckpointError
 
   try:
     yield
-  except (MotionFormatError, CheckpointError) as err:
+  except (MotionFormatError, CheckpointError, PriorArtifactError) as err:
     if os.environ.get("COORDEX_DEBUG") == "1":
       raise
     raise SystemExit(f"error: {err}") from None

@@ -1,7 +1,10 @@
 """coordex-eval checkpoint=PATH [episodes=1000] [json=out.json] [key=value ...]
+coordex-eval task=NAME [episodes=1000] [key=value ...]      (no policy: zero actions)
 
 Runs the policy (mean action) until that many episodes have ended and prints the failure rate,
-mean return and every per-episode metric the task logs (e.g. base_velocity/error_vel_xy).
+mean return and every per-episode metric the task logs (e.g. base_velocity/error_vel_xy). Given a
+task and no checkpoint, every action is zero: through a frozen-prior latent action that is the
+prior mean, e.g. `coordex-eval task=BodyPriorRollout actions.body.prior=<prior folder>`.
 """
 
 from __future__ import annotations
@@ -20,9 +23,15 @@ def main(argv: list[str] | None = None) -> None:
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
-  opts, overrides = split_args(argv, {"checkpoint": None, "episodes": "1000", "json": None})
-  checkpoint, info = load_run("checkpoint", opts["checkpoint"])
-  cfg = build_task_cfg(info["task"], info["overrides"] + overrides)
+  opts, overrides = split_args(argv, {"checkpoint": None, "task": None, "episodes": "1000", "json": None})
+  if opts["checkpoint"] is None and opts["task"]:
+    checkpoint, info = None, None
+    cfg = build_task_cfg(opts["task"], overrides)
+  else:
+    if opts["task"]:
+      raise SystemExit("error: give checkpoint= (its run names the task) or task= (zero actions), not both")
+    checkpoint, info = load_run("checkpoint", opts["checkpoint"])
+    cfg = build_task_cfg(info["task"], info["overrides"] + overrides)
 
   from coordex.train.evaluate import evaluate
 

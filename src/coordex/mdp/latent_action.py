@@ -20,7 +20,7 @@ import torch
 
 from coordex.assets import resolve_asset_path
 from coordex.managers.action_manager import ActionTerm, ActionTermCfg
-from coordex.priors.artifact import PriorArtifactError, load_prior
+from coordex.priors.artifact import SPEC_FILE, PriorArtifactError, load_prior
 
 
 class LatentPriorAction(ActionTerm):
@@ -109,6 +109,16 @@ class LatentPriorActionCfg(ActionTermCfg):
   """Policy action -> latent residual."""
   ema: float | None = None
   """Weight of the new target in an exponential moving average of the targets (None: no smoothing)."""
+
+  def preflight(self) -> None:
+    """Before the env is built: `prior` names a prior folder."""
+    if not self.prior:
+      raise PriorArtifactError("a latent action's prior is empty: give its prior folder (a distillation run writes "
+                               "<run>/prior), e.g. actions.body.prior=logs/body_prior/<run>/prior")
+    path = resolve_asset_path(self.prior)
+    if not (path / SPEC_FILE).is_file():
+      raise PriorArtifactError(f"prior={self.prior}: not a prior folder (no {SPEC_FILE}); a distillation run writes "
+                               "one as <run>/prior")
 
 
 def decoded_action(env: Any, term: str) -> torch.Tensor:

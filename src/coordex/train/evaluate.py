@@ -14,6 +14,7 @@ import torch
 
 from coordex.envs.registry import TaskCfg
 from coordex.envs.rl_env import ManagerBasedRlEnv
+from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
 from coordex.train.play import load_policy
 
 
@@ -32,10 +33,21 @@ class EvalResult:
     return asdict(self)
 
 
-def evaluate(cfg: TaskCfg, checkpoint: Path, info: dict, episodes: int, max_steps: int | None = None) -> EvalResult:
-  """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps)."""
+def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes: int,
+             max_steps: int | None = None) -> EvalResult:
+  """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps).
+
+  Without a checkpoint every action is zero: the home pose for joint-position actions, the prior
+  mean for a frozen-prior latent action (what a prior does on its own)."""
   env = ManagerBasedRlEnv(cfg)
-  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  if checkpoint is None:
+    vec_env = RslRlVecEnv(env)
+    zeros = torch.zeros(env.num_envs, env.action_manager.action_dim, device=env.device)
+
+    def policy(obs):
+      return zeros
+  else:
+    vec_env, policy = load_policy(env, cfg, checkpoint, info)
   max_steps = max_steps or 10 * env.max_episode_length * max(1, episodes // env.num_envs + 1)
   running = torch.zeros(env.num_envs, device=env.device)
   returns, lengths, failures = [], [], 0
