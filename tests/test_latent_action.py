@@ -4,6 +4,7 @@ and priors that do not fit the env refused by what differs."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -11,12 +12,13 @@ import torch
 
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
-from coordex.managers import ObsTermCfg
-from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action
+from coordex.managers import ObsGroupCfg, ObsTermCfg, term
+from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action, prior_mean
 from coordex.priors.artifact import PriorArtifactError, load_prior
 from coordex.train.agent_cfg import MlpCfg, PpoAlgorithmCfg, PpoRunnerCfg
 from coordex.train.overrides import apply_overrides
 from coordex.train.runner import CoordexRunner, train
+from coordex_tasks.tracking_body.body_tracking_env_cfg import BodyProprioObs
 
 TINY = ["scene.num_envs=2", "agent.max_iterations=1", "agent.num_steps_per_env=4", "device=cpu"]
 
@@ -111,3 +113,39 @@ def test_a_rollout_without_a_prior_stops_before_the_env_is_built():
 
   with pytest.raises(SystemExit, match="error: a latent action's prior is empty"):
     eval_cli.main(["task=BodyPriorRollout", "device=cpu"])
+
+
+@dataclass
+class _MeanObs(ObsGroupCfg):
+  mu: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "joint_pos"})
+
+
+@dataclass
+class _PriorInput(BodyProprioObs):
+  actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "joint_pos"}, history_length=5)
+
+
+@dataclass
+class _MeanAfterInput:
+  prior: _PriorInput = field(default_factory=_PriorInput)
+  body_prior_mean: _MeanObs = field(default_factory=_MeanObs)
+
+
+@dataclass
+class _MeanBeforeInput:
+  body_prior_mean: _MeanObs = field(default_factory=_MeanObs)
+  prior: _PriorInput = field(default_factory=_PriorInput)
+
+
+def test_prior_mean_observation_reads_the_prior_input_of_the_same_pass(prior_dir):
+  cfg = apply_overrides(make_task_cfg("BodyPrior"), TINY)
+  cfg.actions.joint_pos = LatentPriorActionCfg(prior=str(prior_dir))
+  cfg.observations = _MeanAfterInput()
+  env = ManagerBasedRlEnv(cfg)
+  obs, *_ = env.step(torch.zeros(env.num_envs, env.action_manager.action_dim))
+  prior = load_prior(prior_dir)
+  assert obs["body_prior_mean"].shape == (env.num_envs, 16)
+  torch.testing.assert_close(obs["body_prior_mean"], prior.prior_mean(prior.normalize(obs["prior"])))
+  cfg.observations = _MeanBeforeInput()
+  with pytest.raises(ValueError, match="must be declared before"):
+    ManagerBasedRlEnv(cfg)

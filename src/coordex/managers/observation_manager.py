@@ -68,6 +68,11 @@ class ObservationManager:
     self.group_cfgs: dict[str, ObsGroupCfg] = {}
     self.term_dims: dict[str, dict[str, int]] = {}
     self._histories: dict[tuple[str, str], _History] = {}
+    self.computed: dict[str, torch.Tensor] = {}
+    """Groups already computed in the current pass, in declaration order: a term of a later group may
+    read an earlier one (e.g. a prior's mean from the prior's input group). Mutated in place, never
+    rebound, and shared as env.obs_partial."""
+    env.obs_partial = self.computed
     if cfg is None or not dataclasses.fields(cfg):
       raise ValueError("observations must declare at least one group (e.g. 'actor')")
     for f in dataclasses.fields(cfg):
@@ -83,6 +88,7 @@ class ObservationManager:
     self._probe_dims()
 
   def _probe_dims(self) -> None:
+    self.computed.clear()
     for group, terms in self.groups.items():
       self.term_dims[group] = {}
       for t in terms:
@@ -98,13 +104,19 @@ class ObservationManager:
           self._histories[(group, t.name)] = _History(
             t.cfg.history_length, self._env.num_envs, value.shape[1], value.device
           )
+      # Zeros of the group's width stand in for it while later groups are probed.
+      self.computed[group] = torch.zeros(self._env.num_envs, sum(self.term_dims[group].values()), device=value.device)
+    self.computed.clear()
 
   @property
   def group_dims(self) -> dict[str, int]:
     return {g: sum(d.values()) for g, d in self.term_dims.items()}
 
   def compute(self) -> dict[str, torch.Tensor]:
-    return {group: self.compute_group(group) for group in self.groups}
+    self.computed.clear()
+    for group in self.groups:
+      self.computed[group] = self.compute_group(group)
+    return dict(self.computed)
 
   def compute_group(self, group: str) -> torch.Tensor:
     corrupt = self.group_cfgs[group].enable_corruption

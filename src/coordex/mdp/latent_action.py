@@ -121,6 +121,18 @@ class LatentPriorActionCfg(ActionTermCfg):
                                "one as <run>/prior")
 
 
+def prior_mean(env: Any, term: str) -> torch.Tensor:
+  """The mean of the latent term's prior at this observation (what a zero residual would decode). Its
+  input group must be declared before the group holding this term (it reads env.obs_partial)."""
+  t: LatentPriorAction = env.action_manager.terms[term]
+  obs = env.obs_partial.get(t.cfg.obs_group)
+  if obs is None:
+    raise ValueError(f"prior_mean({term!r}) reads observation group {t.cfg.obs_group!r}, which must be declared "
+                     "before the group that holds this term")
+  with torch.no_grad():
+    return t.prior.prior_mean(t.prior.normalize(obs))
+
+
 def decoded_action(env: Any, term: str) -> torch.Tensor:
   """The latent term's decoded action (its prior's joint-space action, before scale and offset): what
   a prior-input group lists as `actions` in place of the policy's latent action, as in distillation."""
