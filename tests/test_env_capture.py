@@ -183,3 +183,46 @@ def test_tracking_resets_replay_with_a_forward_after_them(task, tmp_path):
   assert env.reset_counts["replayed"] > 0, env.reset_counts
   assert not any(graph.failed for *_, graph in env._reset_graphs.values())
   assert fresh_checked > 0
+
+
+def every_seventh_step(env, stage):
+  """A device-side stage gate for the capture test: pass on steps 3, 10, 17, ... of each episode."""
+  return env.episode_length_buf % 7 == 3
+
+
+def test_nodemo_rsi_captures_snapshots_and_resets_inside_the_graphs():
+  from dataclasses import dataclass, field
+
+  from coordex.managers import EventTermCfg
+  from coordex.mdp.nodemo_rsi import StageCommandCfg, reset_to_stage_snapshot
+
+  cfg = make_task_cfg("G1Velocity")
+  cfg.scene.num_envs, cfg.device, cfg.episode_length_s = NUM_ENVS, DEVICE, 0.5
+  base_commands, base_events = cfg.commands, cfg.events
+
+  @dataclass
+  class Commands(type(base_commands)):
+    stage: StageCommandCfg = field(default_factory=lambda: StageCommandCfg(
+      gate=every_seventh_step, min_dwell_steps=(0, 1, 1), min_snapshots=1, max_root_ang_vel=50.0,
+      max_root_lin_vel=50.0, max_joint_vel_norm=1e3))
+
+  @dataclass
+  class Events(type(base_events)):
+    stage_reset: EventTermCfg = field(default_factory=lambda: EventTermCfg(
+      func=reset_to_stage_snapshot, mode="reset", params={"command": "stage"}))
+
+  cfg.commands, cfg.events = Commands(), Events()
+  for name in vars(base_commands):
+    setattr(cfg.commands, name, getattr(base_commands, name))
+  for name in vars(base_events):
+    setattr(cfg.events, name, getattr(base_events, name))
+  env = ManagerBasedRlEnv(cfg)
+  term = env.command_manager.terms["stage"]
+  term.successes[:], term.attempts[:] = 100.0, 100.0  # every stage succeeds: later stages unlock as they fill
+  zeros = torch.zeros(NUM_ENVS, env.action_manager.action_dim, device=DEVICE)
+  for _ in range(120):
+    env.step(zeros)
+  assert env.managers_captured and env.reset_counts["replayed"] > 0, env.reset_counts
+  assert not any(graph.failed for *_, graph in env._reset_graphs.values())
+  assert int(term.fill[1]) > 0 and bool(term.unlocked[1])
+  assert float(term.attempts_total[1:].sum()) > 0.0  # some resets started from a snapshot

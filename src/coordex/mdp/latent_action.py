@@ -40,6 +40,12 @@ class LatentPriorAction(ActionTerm):
     if unactuated:
       raise PriorArtifactError(f"prior {cfg.prior} drives joints {unactuated} that have no actuator in {cfg.entity!r}")
     self.joint_index = torch.tensor(joints, device=env.device)
+    default = ent.nominal_joint_pos[self.joint_index].cpu()
+    differ = [(n, round(float(a), 4), round(b, 4)) for n, a, b in zip(spec.joint_names, default, spec.default_joint_pos)
+              if abs(float(a) - b) > 1e-5]
+    if differ:
+      raise PriorArtifactError(f"prior {cfg.prior} was trained around another default pose; (joint, here, prior's): "
+                               f"{differ[:4]}{' ...' if len(differ) > 4 else ''}")
     self.ctrl_index = ent.actuator_ids[[act_of_joint[j] for j in joints]]
     self._entity = ent
     self.action_scale = torch.tensor(spec.action_scale, device=env.device)

@@ -9,6 +9,8 @@ input) and `prior.json`, which says what the prior consumes and produces:
     joint_names    the decoder's outputs, in order
     action_scale   target = default joint position + action_scale * decoded, per joint
     clip_to_joint_range   whether the teacher kept its targets inside the joint ranges
+    default_joint_pos     the teacher robot's default pose of those joints (the offset of the
+                   targets, and what its joint-position inputs were relative to)
     networks       hidden widths, activation, log-variance clamp
     source         the distillation run, checkpoint and iteration it came from
 
@@ -42,6 +44,7 @@ class PriorSpec:
   joint_names: list[str]
   action_scale: list[float]
   clip_to_joint_range: bool
+  default_joint_pos: list[float]
   hidden_dims: list[int]
   activation: str
   logvar_range: tuple[float, float]
@@ -55,7 +58,7 @@ class PriorSpec:
     return json.dumps({
       "input_layout": [list(t) for t in self.input_layout], "latent_dim": self.latent_dim,
       "joint_names": self.joint_names, "action_scale": self.action_scale,
-      "clip_to_joint_range": self.clip_to_joint_range,
+      "clip_to_joint_range": self.clip_to_joint_range, "default_joint_pos": self.default_joint_pos,
       "networks": {"hidden_dims": self.hidden_dims, "activation": self.activation, "logvar_range": list(self.logvar_range)},
       "source": self.source,
     }, indent=2)
@@ -66,6 +69,7 @@ class PriorSpec:
     net = d["networks"]
     return cls([(str(n), int(w)) for n, w in d["input_layout"]], int(d["latent_dim"]), list(d["joint_names"]),
                [float(s) for s in d["action_scale"]], bool(d["clip_to_joint_range"]),
+               [float(q) for q in d["default_joint_pos"]],
                [int(h) for h in net["hidden_dims"]], str(net["activation"]),
                (float(net["logvar_range"][0]), float(net["logvar_range"][1])), dict(d.get("source", {})))
 

@@ -24,6 +24,8 @@ def prior_spec(env: ManagerBasedRlEnv, agent: DistillationRunnerCfg, source: dic
   return PriorSpec(
     input_layout=layout, latent_dim=s.latent_dim, joint_names=list(term.joint_names),
     action_scale=[float(v) for v in term.scale.tolist()], clip_to_joint_range=bool(term.cfg.clip_to_joint_range),
+    # The configured home pose, without any world's randomized encoder offsets.
+    default_joint_pos=[float(q) for q in term._entity.nominal_joint_pos[term.joint_index].tolist()],
     hidden_dims=list(s.hidden_dims), activation=s.activation, logvar_range=tuple(s.logvar_range), source=source,
   )
 
