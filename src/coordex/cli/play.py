@@ -1,13 +1,16 @@
 """coordex-play checkpoint=PATH [steps=600] [video=out.mp4] [viewer=auto|true|false] [key=value ...]
+coordex-play checkpoint=PATH onnx=policy.onnx
 
 Runs a trained policy headless (prints the episode returns); video= writes an mp4 of world 0;
 viewer=true opens MuJoCo's interactive viewer (needs a display; auto opens it when one exists).
+onnx= writes the checkpoint's policy as a deployable ONNX file (docs/training.md) instead of playing.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 from coordex.cli.args import build_task_cfg, flag, load_run, positive_int, split_args, user_errors
 
@@ -19,7 +22,7 @@ def main(argv: list[str] | None = None) -> None:
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
-  opts, overrides = split_args(argv, {"checkpoint": None, "steps": "600", "video": None, "viewer": "false"})
+  opts, overrides = split_args(argv, {"checkpoint": None, "steps": "600", "video": None, "viewer": "false", "onnx": None})
   checkpoint, info = load_run("checkpoint", opts["checkpoint"])
   keys = {o.split("=", 1)[0] for o in overrides}
   defaults = [] if "scene.num_envs" in keys else ["scene.num_envs=1"]
@@ -27,6 +30,17 @@ def main(argv: list[str] | None = None) -> None:
   viewer = bool(os.environ.get("DISPLAY")) if opts["viewer"] == "auto" else flag(opts, "viewer")
   if viewer and not os.environ.get("DISPLAY"):
     raise SystemExit("error: viewer=true needs a display (DISPLAY is unset); use video=out.mp4 instead")
+
+  if opts["onnx"]:
+    out = Path(opts["onnx"])
+    if out.suffix != ".onnx" or not out.parent.is_dir():
+      raise SystemExit(f"error: onnx={out}: give a .onnx file in an existing folder")
+    from coordex.train.play import export_checkpoint
+
+    with user_errors():
+      export_checkpoint(cfg, checkpoint, info, out)
+    print(f"wrote {out}")
+    return
 
   from coordex.train.play import play
 

@@ -26,13 +26,27 @@ def to_jsonable(value: Any) -> Any:
     return {str(k): to_jsonable(v) for k, v in value.items()}
   if isinstance(value, (list, tuple)):
     return [to_jsonable(v) for v in value]
-  if isinstance(value, (str, int, float, bool)) or value is None:
+  if isinstance(value, (str, Path)):
+    return _package_relative(str(value))
+  if isinstance(value, (int, float, bool)) or value is None:
     return value
-  if isinstance(value, Path):
-    return str(value)
   if callable(value):
     return f"{getattr(value, '__module__', '?')}:{getattr(value, '__qualname__', repr(value))}"
   return repr(value)
+
+
+def _package_relative(text: str) -> str:
+  """An absolute path inside the package's assets folder, written as 'assets/...' (run files carry no
+  paths of the machine that trained them); any other string as it is."""
+  from coordex.assets import assets_dir
+
+  if not text.startswith("/"):
+    return text
+  try:
+    root = assets_dir()
+    return str(Path("assets") / Path(text).resolve().relative_to(root.resolve()))
+  except (ValueError, FileNotFoundError, OSError):
+    return text
 
 
 def write_run_files(run_dir: Path, task: str, overrides: list[str], cfg: Any, obs_dims: dict, action_dim: int) -> None:

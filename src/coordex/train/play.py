@@ -16,14 +16,20 @@ from coordex.train.checkpoint import check_compatible
 from coordex.train.runner import CoordexRunner
 
 
-def load_policy(env: ManagerBasedRlEnv, cfg: TaskCfg, checkpoint: Path, info: dict[str, Any]):
-  """The actor of `checkpoint`, after checking it fits this env."""
+def load_runner(env: ManagerBasedRlEnv, cfg: TaskCfg, checkpoint: Path, info: dict[str, Any]):
+  """A runner holding the policy of `checkpoint`, after checking it fits this env."""
   vec_env = RslRlVecEnv(env)
   check_compatible(info, env.observation_manager.group_dims, vec_env.num_actions, cfg.task_name)
   runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=None, device=str(env.device))
   # The policy alone (a PPO actor, a distilled student): shipped policies leave out the optimizer state.
   load_cfg = {"student": True} if isinstance(cfg.agent, DistillationRunnerCfg) else {"actor": True}
   runner.load(str(checkpoint), load_cfg=load_cfg, map_location=str(env.device))
+  return vec_env, runner
+
+
+def load_policy(env: ManagerBasedRlEnv, cfg: TaskCfg, checkpoint: Path, info: dict[str, Any]):
+  """The inference policy of `checkpoint`, after checking it fits this env."""
+  vec_env, runner = load_runner(env, cfg, checkpoint, info)
   return vec_env, runner.get_inference_policy(device=str(env.device))
 
 
@@ -64,3 +70,13 @@ def play(cfg: TaskCfg, checkpoint: Path, info: dict, steps: int, video: str | No
     imageio.mimsave(video, frames, fps=round(1 / (env.step_dt * fps_every)))
     print(f"wrote {video} ({len(frames)} frames)")
   return returns
+
+
+def export_checkpoint(cfg: TaskCfg, checkpoint: Path, info: dict, out: Path) -> Path:
+  """Write the checkpoint's policy as a deployable ONNX file (coordex.train.export), without training."""
+  from coordex.train.export import export_onnx, policy_metadata
+
+  env = ManagerBasedRlEnv(cfg)
+  _, runner = load_runner(env, cfg, checkpoint, info)
+  policy = runner.alg.get_policy()
+  return export_onnx(policy, out, policy_metadata(env, cfg.task_name, list(policy.obs_groups)))

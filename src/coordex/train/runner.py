@@ -264,5 +264,8 @@ def train(
     out = write_prior(env, cfg.agent, runner.alg.get_policy(), run_dir / "prior", source)
     print(f"prior: {out} (prior and decoder, frozen; load with coordex.priors.artifact.load_prior)", flush=True)
   if export_onnx and ranks.is_main and not distilling:  # a student is exported as its prior artifact
-    runner.export_policy_to_onnx(str(run_dir / "exported"), filename="policy.onnx")
+    from coordex.train.export import export_onnx as write_onnx, policy_metadata
+
+    policy = runner.alg.get_policy()
+    write_onnx(policy, run_dir / "exported" / "policy.onnx", policy_metadata(env, cfg.task_name, list(policy.obs_groups)))
   return run_dir

@@ -1,0 +1,113 @@
+"""Deployable ONNX export: one self-contained file, any batch size, and what a robot-side runner needs.
+
+`policy.onnx` maps the actor's observation vector (its groups concatenated, in order) to its actions,
+normalization included. Its metadata entry `coordex` is JSON:
+
+    task, control_rate_hz
+    observation   the actor's groups in order, each term's name, width and history length
+                  (a history term's width covers all its frames, oldest first)
+    actions       each action term that takes a slice of the policy output, in order: its width and
+                  kind; a joint-position term adds its joints (the entity's order), scale, offset
+                  (the default joint positions), clip and delay; a latent term its prior's joints
+                  and latent size
+    actuators     every actuated joint of the robot: PD stiffness, damping and effort limit
+
+The legacy TorchScript exporter writes the weights into the file itself (the dynamo exporter puts
+them in a separate policy.onnx.data), with the batch dimension left free.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import torch
+
+from coordex.mdp.actions import JointPositionAction
+from coordex.mdp.latent_action import LatentPriorAction
+
+META_KEY = "coordex"
+
+
+def policy_metadata(env: Any, task: str, actor_groups: list[str]) -> dict[str, Any]:
+  obs = []
+  for group in actor_groups:
+    terms = env.observation_manager.groups[group]
+    dims = env.observation_manager.term_dims[group]
+    obs.append({"group": group, "terms": [
+      {"name": t.name, "width": int(dims[t.name]), "history": int(t.cfg.history_length)} for t in terms]})
+  actions = []
+  for name, term in env.action_manager.terms.items():
+    if term.action_dim == 0:
+      continue
+    entry: dict[str, Any] = {"term": name, "kind": type(term).__name__, "width": int(term.action_dim)}
+    if isinstance(term, JointPositionAction):
+      offset = term._entity.nominal_joint_pos[term.joint_index] if term.cfg.use_default_offset else \
+        torch.zeros(len(term.joint_names))
+      entry.update(joint_names=list(term.joint_names), scale=term.scale.tolist(), offset=offset.tolist(),
+                   clip=list(term.cfg.clip) if term.cfg.clip is not None else None,
+                   clip_to_joint_range=bool(term.cfg.clip_to_joint_range), delay_steps=list(term.cfg.delay_steps))
+    elif isinstance(term, LatentPriorAction):
+      spec = term.prior.spec
+      entry.update(latent_dim=spec.latent_dim, joint_names=list(spec.joint_names), action_scale=spec.action_scale,
+                   default_joint_pos=spec.default_joint_pos, residual_scale=term.cfg.residual_scale, ema=term.cfg.ema)
+    actions.append(entry)
+  return {"task": task, "control_rate_hz": round(1.0 / env.step_dt, 6), "observation": obs, "actions": actions,
+          "actuators": _actuators(env.scene.mj_model)}
+
+
+def _actuators(model: mujoco.MjModel) -> list[dict[str, Any]]:
+  out = []
+  for i in range(model.nu):
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
+    limited = bool(model.actuator_forcelimited[i])
+    out.append({"name": name, "stiffness": float(model.actuator_gainprm[i, 0]),
+                "damping": float(-model.actuator_biasprm[i, 2]),
+                "effort_limit": float(model.actuator_forcerange[i, 1]) if limited else None})
+  return out
+
+
+def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict[str, Any]) -> Path:
+  """Write an rsl-rl model's ONNX form (its `as_onnx()`) to `path`, self-contained, with metadata."""
+  import onnx
+
+  path = Path(path)
+  path.parent.mkdir(parents=True, exist_ok=True)
+  module = policy.as_onnx().to("cpu").eval()
+  names_in, names_out = list(module.input_names), list(module.output_names)
+  tmp = path.with_name(path.stem + ".tmp.onnx")
+  with warnings.catch_warnings():
+    # The TorchScript exporter announces its deprecation on every call; it is chosen on purpose (above).
+    warnings.simplefilter("ignore", DeprecationWarning)
+    torch.onnx.export(module, module.get_dummy_inputs(), str(tmp), dynamo=False, opset_version=18,
+                      input_names=names_in, output_names=names_out,
+                      dynamic_axes={n: {0: "batch"} for n in (*names_in, *names_out)})
+  model = onnx.load(str(tmp))
+  entry = model.metadata_props.add()
+  entry.key, entry.value = META_KEY, json.dumps(metadata)
+  onnx.save_model(model, str(path), save_as_external_data=False)
+  tmp.unlink()
+  return path
+
+
+def read_metadata(path: str | Path) -> dict[str, Any]:
+  import onnx
+
+  model = onnx.load(str(path), load_external_data=False)
+  for prop in model.metadata_props:
+    if prop.key == META_KEY:
+      return json.loads(prop.value)
+  raise ValueError(f"{path}: no '{META_KEY}' metadata (not exported by coordex-train)")
+
+
+def run_onnx(path: str | Path, obs: np.ndarray) -> np.ndarray:
+  """The exported policy's actions for a batch of observation vectors (onnx's reference evaluator)."""
+  import onnx
+  from onnx.reference import ReferenceEvaluator
+
+  model = onnx.load(str(path))
+  return ReferenceEvaluator(model).run(None, {model.graph.input[0].name: obs.astype(np.float32)})[0]

@@ -1,0 +1,59 @@
+"""The ONNX export is one file with a free batch size, computes the policy, and carries what a
+robot-side runner needs; run files carry no absolute asset paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from coordex.assets import assets_dir
+from coordex.cli import train as train_cli
+from coordex.cli.args import build_task_cfg, load_run
+from coordex.envs import ManagerBasedRlEnv
+from coordex.train.export import read_metadata, run_onnx
+from coordex.train.play import load_policy
+
+POLICIES = Path(__file__).resolve().parents[1] / "assets" / "policies"
+
+
+def test_export_is_self_contained_batched_and_described(tmp_path):
+  train_cli.main(["task=G1Velocity", f"log_root={tmp_path}", "agent.max_iterations=1", "scene.num_envs=4",
+                  "agent.num_steps_per_env=4", "device=cpu"])
+  (run,) = (tmp_path / "g1_velocity").iterdir()
+  exported = run / "exported"
+  assert sorted(p.name for p in exported.iterdir()) == ["policy.onnx"]  # no policy.onnx.data beside it
+  meta = read_metadata(exported / "policy.onnx")
+  assert meta["task"] == "G1Velocity" and meta["control_rate_hz"] == 60.0
+  (legs,) = [a for a in meta["actions"] if a["width"] > 0]
+  assert legs["width"] == 15 and len(legs["joint_names"]) == 15 and len(legs["offset"]) == 15
+  widths = sum(t["width"] for g in meta["observation"] for t in g["terms"])
+  assert any(a["name"].endswith("left_knee_joint") and a["stiffness"] > 0 for a in meta["actuators"])
+
+  checkpoint, info = load_run("checkpoint", str(run))
+  cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=3"])
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  obs = vec_env.get_observations()
+  flat = torch.cat([obs[g["group"]] for g in meta["observation"]], dim=-1)
+  assert flat.shape[1] == widths
+  with torch.inference_mode():
+    expected = policy(obs).numpy()
+  np.testing.assert_allclose(run_onnx(exported / "policy.onnx", flat.numpy()), expected, atol=1e-5, rtol=1e-5)
+
+  root = str(assets_dir().resolve())
+  for name in ("task.json", "config.json"):
+    assert root not in (run / name).read_text()
+  assert '"assets/' in (run / "config.json").read_text()  # the robot's files, relative to the package
+
+
+def test_a_shipped_checkpoint_exports_without_training(tmp_path):
+  from coordex.cli import play as play_cli
+
+  out = tmp_path / "walk.onnx"
+  play_cli.main([f"checkpoint={POLICIES / 'g1_velocity'}", f"onnx={out}", "device=cpu"])
+  meta = read_metadata(out)
+  assert meta["task"] == "G1Velocity" and sorted(p.name for p in tmp_path.iterdir()) == ["walk.onnx"]
+  obs = np.zeros((2, sum(t["width"] for g in meta["observation"] for t in g["terms"])), np.float32)
+  assert run_onnx(out, obs).shape == (2, 15)
