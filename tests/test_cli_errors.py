@@ -64,3 +64,11 @@ def test_bench_counts_must_be_whole_and_positive(arg):
 def test_eval_episode_count_must_be_positive():
   _fails(eval_cli.main, [f"checkpoint={POLICIES / 'g1_velocity'}", "episodes=0", "device=cpu"], "episodes='0'",
          "at least 1")
+
+
+def test_show_config_lists_every_key_with_its_value_in_override_form(capsys):
+  train_cli.main(["task=Cartpole", "--show-config", "agent.max_iterations=7", "device=cpu"])
+  lines = capsys.readouterr().out.splitlines()
+  assert "agent.max_iterations=7" in lines and "sim.integrator=implicitfast" in lines
+  assert all("=" in line for line in lines) and len(lines) > 50
+  assert not any(line.startswith("scene=") for line in lines)  # leaves only, not whole sections

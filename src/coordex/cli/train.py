@@ -1,5 +1,6 @@
 """coordex-train task=NAME [key=value ...] [resume=RUN_DIR] [init=RUN_OR_CHECKPOINT] [log_root=logs] [max_minutes=M]
 coordex-train list
+coordex-train task=NAME --show-config       every config key of the task with its value (then exits)
 
 max_minutes stops after the iteration in which that much wall clock has passed, saving a checkpoint:
 train in slices and continue each with resume=RUN_DIR.
@@ -27,6 +28,9 @@ def main(argv: list[str] | None = None) -> None:
     return
   if argv[0] in ("list", "--list"):
     print("\n".join(list_tasks()))
+    return
+  if "--show-config" in argv:
+    _show_config([a for a in argv if a != "--show-config"])
     return
   opts, overrides = split_args(argv, {
     "task": None, "resume": None, "init": None, "log_root": "logs", "onnx": "true", "max_minutes": None,
@@ -61,6 +65,23 @@ def main(argv: list[str] | None = None) -> None:
     raise SystemExit(143) from None  # 128 + SIGTERM, after the checkpoint
   except KeyboardInterrupt:
     raise SystemExit(130) from None
+
+
+def _show_config(argv: list[str]) -> None:
+  """Print every leaf key of the task's config (overrides applied) as key=value, the form overrides take."""
+  import dataclasses
+
+  from coordex.train.checkpoint import to_jsonable
+  from coordex.train.overrides import all_keys
+
+  opts, overrides = split_args(argv, {"task": None})
+  cfg = build_task_cfg(opts["task"], overrides)
+  for key in all_keys(cfg):
+    node = cfg
+    for part in key.split("."):
+      node = getattr(node, part)
+    if not dataclasses.is_dataclass(node):
+      print(f"{key}={to_jsonable(node)}")
 
 
 def _minutes(text: str | None) -> float | None:
