@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import mujoco
 
 from coordex.scene.names import resolve_names
@@ -68,10 +70,31 @@ def entity_spec(cfg: EntityCfg) -> mujoco.MjSpec:
     for site_name in attachment.remove_sites:
       spec.delete(_require(spec.site(site_name), "site", site_name))
     frame = parent.add_frame(pos=attachment.pos, quat=attachment.quat)
-    spec.attach(child, frame=frame, prefix="")
+    _attach_unprefixed(spec, child, frame)
     for body_a, body_b in attachment.exclude_contacts:
       spec.add_exclude(bodyname1=body_a, bodyname2=body_b)
   return spec
+
+
+def _attach_unprefixed(spec: mujoco.MjSpec, child: mujoco.MjSpec, frame) -> None:
+  """Attach with an empty prefix, so an attached hand keeps its own names. MuJoCo warns that such a
+  model may not save to XML correctly; coordex never saves it, so that one warning (printed on every
+  env build, with nothing a user could do) is dropped here. Any other warning is passed on."""
+  previous = mujoco.get_mju_user_warning()
+
+  def handler(message: str) -> None:
+    if "empty prefix" in message:
+      return
+    if previous is not None:
+      previous(message)
+    else:
+      print(f"WARNING: {message}", file=sys.stderr)
+
+  mujoco.set_mju_user_warning(handler)
+  try:
+    spec.attach(child, frame=frame, prefix="")
+  finally:
+    mujoco.set_mju_user_warning(previous)
 
 
 def _add_pd_actuators(spec: mujoco.MjSpec, cfg: EntityCfg) -> None:
