@@ -64,3 +64,12 @@ def test_both_priors_drive_the_whole_robot_with_zero_residuals(priors):
   assert obs["body_prior_mean"].shape == (2, 16) and obs["hand_prior_mean"].shape == (2, 12)
   assert torch.isfinite(env.sim.ctrl).all()
   assert torch.all(hand.target >= low - 1e-6) and torch.all(hand.target <= high + 1e-6)  # the hand teacher clipped
+  # The export metadata describes both latent terms (what a robot-side runner decodes with).
+  import json
+
+  from coordex.train.export import policy_metadata
+
+  meta = json.loads(json.dumps(policy_metadata(env, "downstream", ["body_prior", "hand_prior"])))
+  kinds = [(a["term"], a["kind"], a["latent_dim"], len(a["joint_names"])) for a in meta["actions"]]
+  assert kinds == [("body", "LatentPriorAction", 16, 29), ("hand", "LatentPriorAction", 12, 20)]
+  assert meta["actions"][1]["ema"] == 0.4
