@@ -247,7 +247,8 @@ class MotionCommandCfg(CommandTermCfg):
     for path in motion_files(self.motions):
       if not path.is_file():
         raise MotionFormatError(f"commands.motion.motions: {path}: no such reference-motion file or folder "
-                                "(give a folder of .npz clips, e.g. demos/walkgrab, or a list of files)")
+                                "(give a folder of .npz clips, e.g. demos/walkgrab, or a list of files; "
+                                "coordex-demos records them: task=NAME out=..., or hand_library=demos/hand)")
 
 
 def _positions(wanted: tuple[str, ...], names: list[str], kind: str, owner: str) -> list[int]:
