@@ -25,12 +25,8 @@ class JointPositionAction(ActionTerm):
     super().__init__(env, cfg)
     ent = env.scene[cfg.entity]
     joint_sel, joint_names = ent.find_joints(cfg.joint_names)
-    act_of_joint = {int(j): a for a, j in enumerate(ent.actuator_joint_index.tolist())}
-    missing = [n for j, n in zip(joint_sel, joint_names) if j not in act_of_joint]
-    if missing:
-      raise ValueError(f"joints {missing} of {cfg.entity!r} have no actuator; declare an ActuatorCfg for them")
+    self.ctrl_index = ent.joint_actuators(joint_sel)
     self.joint_index = torch.tensor(joint_sel, device=env.device)
-    self.ctrl_index = ent.actuator_ids[[act_of_joint[j] for j in joint_sel]]
     self.joint_names = joint_names
     self._entity = ent
     if isinstance(cfg.scale, dict):
@@ -147,8 +143,7 @@ class CommandedJointPositionAction(ZeroWidthAction):
     super().__init__(env, cfg)
     self._command = env.command_manager.terms[cfg.command]
     ent = env.scene[self._command.cfg.entity]
-    act_of_joint = {int(j): a for a, j in enumerate(ent.actuator_joint_index.tolist())}
-    self.ctrl_index = ent.actuator_ids[[act_of_joint[int(j)] for j in self._command.joint_index.tolist()]]
+    self.ctrl_index = ent.joint_actuators(self._command.joint_index.tolist())
 
   def apply(self) -> None:
     self.env.sim.ctrl[:, self.ctrl_index] = self._command.command

@@ -69,21 +69,12 @@ def wrist_velocity_b(env: Any, entity: str = "robot", body: str | None = None) -
   robot that carries the hand, its `body` (the palm link, where the floating hand's root sits)."""
   if body is None:
     return torch.cat([state.root_lin_vel_b(env, entity), state.root_ang_vel_b(env, entity)], dim=1)
-  ids = _body_ids(env, entity, body)
+  ids = env.scene[entity].body_index(body)
+  if ids.numel() != 1:
+    raise ValueError(f"wrist body {body!r} matches {ids.numel()} bodies of {entity!r}; give one body's name")
   lin, ang = state.body_velocity_w(env, ids)
   inv = quat_conjugate(env.sim.xquat[:, ids[0]])
   return torch.cat([quat_apply(inv, lin[:, 0]), quat_apply(inv, ang[:, 0])], dim=1)
-
-
-def _body_ids(env: Any, entity: str, body: str) -> torch.Tensor:
-  """(1,) model id of an entity's body, resolved once."""
-  cache = env.scene.__dict__.setdefault("_wrist_body_ids", {})
-  if (entity, body) not in cache:
-    ent = env.scene[entity]
-    if body not in ent.body_names:
-      raise ValueError(f"{body!r} is not a body of {entity!r}; its bodies: {ent.body_names}")
-    cache[(entity, body)] = ent.body_ids[ent.body_names.index(body) : ent.body_names.index(body) + 1]
-  return cache[(entity, body)]
 
 
 def keypoint_errors(env: Any, names: tuple[str, ...], command: str = "motion") -> torch.Tensor:

@@ -35,10 +35,10 @@ class LatentPriorAction(ActionTerm):
     if missing:
       raise PriorArtifactError(f"prior {cfg.prior} drives joints {missing} that entity {cfg.entity!r} does not have")
     joints = [ent.joint_names.index(n) for n in spec.joint_names]
-    act_of_joint = {int(j): a for a, j in enumerate(ent.actuator_joint_index.tolist())}
-    unactuated = [spec.joint_names[i] for i, j in enumerate(joints) if j not in act_of_joint]
-    if unactuated:
-      raise PriorArtifactError(f"prior {cfg.prior} drives joints {unactuated} that have no actuator in {cfg.entity!r}")
+    try:
+      self.ctrl_index = ent.joint_actuators(joints, purpose=f" for prior {cfg.prior} to drive")
+    except ValueError as err:
+      raise PriorArtifactError(str(err)) from None
     self.joint_index = torch.tensor(joints, device=env.device)
     default = ent.nominal_joint_pos[self.joint_index].cpu()
     differ = [(n, round(float(a), 4), round(b, 4)) for n, a, b in zip(spec.joint_names, default, spec.default_joint_pos)
@@ -46,7 +46,6 @@ class LatentPriorAction(ActionTerm):
     if differ:
       raise PriorArtifactError(f"prior {cfg.prior} was trained around another default pose; (joint, here, prior's): "
                                f"{differ[:4]}{' ...' if len(differ) > 4 else ''}")
-    self.ctrl_index = ent.actuator_ids[[act_of_joint[j] for j in joints]]
     self._entity = ent
     self.action_scale = torch.tensor(spec.action_scale, device=env.device)
     limits = ent.joint_limits[self.joint_index]

@@ -5,7 +5,7 @@ newtons, one of them the thumb (the first sensor).
 
 Contact sensors are MuJoCo contact sensors reading (found, net force x, y, z), as
 `coordex_tasks.robots.fingertip_contact_sensors` declares them, thumb first; forces are as the sensor
-reports them. Names resolve to device indices once, so the terms run inside captured steps.
+reports them. Site names resolve to cached device indices, so the terms run inside captured steps.
 """
 
 from __future__ import annotations
@@ -18,42 +18,19 @@ from coordex.mdp import state
 from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, rotmat_first_two_columns
 
 
-def _sensor_columns(env: Any, sensors: tuple[str, ...]) -> torch.Tensor:
-  """(S, 3) sensordata columns of each sensor's force, resolved once per tuple of names."""
-  cache = env.scene.__dict__.setdefault("_force_columns", {})
-  key = tuple(sensors)
-  if key not in cache:
-    starts = [env.scene.sensor(s).adr + 1 for s in key]
-    cache[key] = torch.tensor([[a, a + 1, a + 2] for a in starts], dtype=torch.long, device=env.device)
-  return cache[key]
-
-
 def fingertip_forces(env: Any, sensors: tuple[str, ...]) -> torch.Tensor:
   """(N, 3 S) contact force of each fingertip sensor (flattened, thumb first)."""
-  return env.sim.sensordata[:, _sensor_columns(env, sensors)].flatten(1)
+  return torch.cat([state.contact_force_vector(env, s) for s in sensors], dim=1)
 
 
 def fingertip_force_magnitudes(env: Any, sensors: tuple[str, ...]) -> torch.Tensor:
   """(N, S) contact force magnitude of each fingertip sensor."""
-  return torch.linalg.norm(env.sim.sensordata[:, _sensor_columns(env, sensors)], dim=-1)
-
-
-def _site_ids(env: Any, entity: str, sites: tuple[str, ...]) -> torch.Tensor:
-  """Model ids of an entity's sites, resolved once per tuple (a list index would copy to the device each step)."""
-  cache = env.scene.__dict__.setdefault("_site_id_cache", {})
-  key = (entity, tuple(sites))
-  if key not in cache:
-    ent = env.scene[entity]
-    missing = [s for s in sites if s not in ent.site_names]
-    if missing:
-      raise ValueError(f"sites {missing} are not sites of {entity!r}; its sites: {ent.site_names}")
-    cache[key] = ent.site_ids[torch.tensor([ent.site_names.index(s) for s in sites], device=ent.site_ids.device)]
-  return cache[key]
+  return torch.stack([state.contact_force(env, s) for s in sensors], dim=1)
 
 
 def fingertip_object_distance(env: Any, object: str, sites: tuple[str, ...], entity: str = "robot") -> torch.Tensor:
   """(N,) mean distance of the fingertip sites to the object's root position."""
-  tips = env.sim.site_xpos[:, _site_ids(env, entity, sites)]
+  tips = env.sim.site_xpos[:, env.scene[entity].site_index(tuple(sites))]
   return torch.linalg.norm(tips - state.root_pos_w(env, object)[:, None], dim=-1).mean(dim=1)
 
 

@@ -119,7 +119,12 @@ def _root_ids(env: Any) -> torch.Tensor:
   return table
 
 
-def contact_force(env: Any, sensor: str) -> torch.Tensor:
-  """(N,) magnitude of a contact sensor's net force (its values are found, then the force's 3 components)."""
+def contact_force_vector(env: Any, sensor: str) -> torch.Tensor:
+  """(N, 3) a contact sensor's net force as the sensor reports it (its values are found, then the force)."""
   s = env.scene.sensor(sensor)
-  return torch.linalg.norm(env.sim.sensordata[:, s.adr + 1 : s.adr + 4], dim=1)
+  return env.sim.sensordata[:, s.adr + 1 : s.adr + 4]
+
+
+def contact_force(env: Any, sensor: str) -> torch.Tensor:
+  """(N,) magnitude of a contact sensor's net force."""
+  return torch.linalg.norm(contact_force_vector(env, sensor), dim=1)

@@ -160,12 +160,8 @@ class ReferenceJointPositionAction(ZeroWidthAction):
     self._command = env.command_manager.terms[cfg.command]
     ent = env.scene[self._command.cfg.entity]
     cols, _ = ent.find_joints(cfg.joint_names)
-    act_of_joint = {int(j): a for a, j in enumerate(ent.actuator_joint_index.tolist())}
-    missing = [ent.joint_names[j] for j in cols if j not in act_of_joint]
-    if missing:
-      raise ValueError(f"joints {missing} have no actuator to hold them at the reference")
+    self.ctrl_index = ent.joint_actuators(cols, purpose=" to hold them at the reference")
     self._cols = torch.tensor(cols, device=env.device)
-    self.ctrl_index = ent.actuator_ids[[act_of_joint[j] for j in cols]]
 
   def apply(self) -> None:
     self.env.sim.ctrl[:, self.ctrl_index] = self._command.ref_joint_pos[:, self._cols]

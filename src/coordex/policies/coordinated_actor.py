@@ -21,6 +21,8 @@ from rsl_rl.models import MLPModel
 from rsl_rl.modules import MLP
 from rsl_rl.utils import resolve_nn_activation
 
+from coordex.utils.obs_layout import group_columns
+
 
 class CoordinatedNet(nn.Module):
   def __init__(self, obs_dim: int, body_columns: torch.Tensor, hand_columns: torch.Tensor, body_dim: int, hand_dim: int,
@@ -63,14 +65,5 @@ class CoordinatedActor(MLPModel):
     missing = [g for g in (*body_groups, *hand_groups) if g not in groups]
     if missing:
       raise ValueError(f"head groups {missing} are not among the {obs_set} observation groups {groups}")
-    start, cols = 0, {}
-    for g in groups:
-      width = int(obs[g].shape[-1])
-      cols[g] = torch.arange(start, start + width)
-      start += width
-
-    def columns(names) -> torch.Tensor:
-      return torch.cat([cols[g] for g in names]) if names else torch.zeros(0, dtype=torch.long)
-
-    self.mlp = CoordinatedNet(self.obs_dim, columns(body_groups), columns(hand_groups), body_dim, output_dim - body_dim,
-                              tuple(trunk_dims), tuple(head_dims), activation)
+    self.mlp = CoordinatedNet(self.obs_dim, group_columns(obs, groups, body_groups), group_columns(obs, groups, hand_groups),
+                              body_dim, output_dim - body_dim, tuple(trunk_dims), tuple(head_dims), activation)

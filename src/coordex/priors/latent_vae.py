@@ -26,6 +26,8 @@ from torch import nn
 
 from rsl_rl.modules import MLP, EmpiricalNormalization
 
+from coordex.utils.obs_layout import group_columns
+
 
 @dataclass
 class LatentOutput:
@@ -67,12 +69,9 @@ class LatentVae(nn.Module):
     for g in self.obs_groups:
       if obs[g].dim() != 2:
         raise ValueError(f"observation group {g!r} must be flat (N, D), got shape {tuple(obs[g].shape)}")
-    dims = {g: int(obs[g].shape[-1]) for g in self.obs_groups}
-    starts = {g: sum(dims[h] for h in self.obs_groups[: i]) for i, g in enumerate(self.obs_groups)}
     self.prior_obs_groups = list(prior_obs_groups)
-    cols = [torch.arange(starts[g], starts[g] + dims[g]) for g in self.prior_obs_groups]
-    self.register_buffer("prior_columns", torch.cat(cols), persistent=False)
-    self.obs_dim = sum(dims.values())
+    self.register_buffer("prior_columns", group_columns(obs, self.obs_groups, self.prior_obs_groups), persistent=False)
+    self.obs_dim = sum(int(obs[g].shape[-1]) for g in self.obs_groups)
     self.prior_dim = int(self.prior_columns.numel())
     self.latent_dim = latent_dim
     self.output_dim = output_dim

@@ -135,6 +135,19 @@ class Entity:
     """Model body ids of the matching bodies as a cached device tensor (no host copy per call)."""
     return self._model_ids("body", patterns, self.body_ids, self.find_bodies)
 
+  def site_index(self, patterns: str | tuple[str, ...]) -> torch.Tensor:
+    """Model site ids of the matching sites as a cached device tensor (no host copy per call)."""
+    return self._model_ids("site", patterns, self.site_ids, self.find_sites)
+
+  def joint_actuators(self, joints: list[int], purpose: str = "") -> torch.Tensor:
+    """Model actuator ids driving the joints `joints` (positions among joint_names), in that order.
+    Joints without an actuator raise ValueError naming them (and `purpose`, e.g. ' to hold them')."""
+    act_of_joint = {int(j): a for a, j in enumerate(self.actuator_joint_index.tolist())}
+    missing = [self.joint_names[j] for j in joints if int(j) not in act_of_joint]
+    if missing:
+      raise ValueError(f"joints {missing} of {self.name!r} have no actuator{purpose}; declare an ActuatorCfg for them")
+    return self.actuator_ids[[act_of_joint[int(j)] for j in joints]]
+
   def geom_index(self, patterns: str | tuple[str, ...]) -> torch.Tensor:
     """Model geom ids of the matching geoms as a cached device tensor (no host copy per call)."""
     return self._model_ids("geom", patterns, self.geom_ids, self.find_geoms)

@@ -94,6 +94,11 @@ def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict[str, A
   return path
 
 
+def export_policy_onnx(env: Any, task: str, policy: torch.nn.Module, path: str | Path) -> Path:
+  """export_onnx with the metadata of `env` for the groups the policy reads."""
+  return export_onnx(policy, path, policy_metadata(env, task, list(policy.obs_groups)))
+
+
 def read_metadata(path: str | Path) -> dict[str, Any]:
   import onnx
 

@@ -74,9 +74,8 @@ def play(cfg: TaskCfg, checkpoint: Path, info: dict, steps: int, video: str | No
 
 def export_checkpoint(cfg: TaskCfg, checkpoint: Path, info: dict, out: Path) -> Path:
   """Write the checkpoint's policy as a deployable ONNX file (coordex.train.export), without training."""
-  from coordex.train.export import export_onnx, policy_metadata
+  from coordex.train.export import export_policy_onnx
 
   env = ManagerBasedRlEnv(cfg)
   _, runner = load_runner(env, cfg, checkpoint, info)
-  policy = runner.alg.get_policy()
-  return export_onnx(policy, out, policy_metadata(env, cfg.task_name, list(policy.obs_groups)))
+  return export_policy_onnx(env, cfg.task_name, runner.alg.get_policy(), out)

@@ -259,13 +259,13 @@ def train(
   if distilling and ranks.is_main:
     from coordex.train.prior_export import write_prior
 
-    source = {"task": cfg.task_name, "run": str(run_dir), "iteration": runner.current_learning_iteration,
-              "teacher": cfg.agent.teacher}
+    # <experiment>/<run>, not the machine's path: the folder is shipped with the prior.
+    source = {"task": cfg.task_name, "run": f"{run_dir.parent.name}/{run_dir.name}",
+              "iteration": runner.current_learning_iteration, "teacher": cfg.agent.teacher}
     out = write_prior(env, cfg.agent, runner.alg.get_policy(), run_dir / "prior", source)
     print(f"prior: {out} (prior and decoder, frozen; load with coordex.priors.artifact.load_prior)", flush=True)
   if export_onnx and ranks.is_main and not distilling:  # a student is exported as its prior artifact
-    from coordex.train.export import export_onnx as write_onnx, policy_metadata
+    from coordex.train.export import export_policy_onnx
 
-    policy = runner.alg.get_policy()
-    write_onnx(policy, run_dir / "exported" / "policy.onnx", policy_metadata(env, cfg.task_name, list(policy.obs_groups)))
+    export_policy_onnx(env, cfg.task_name, runner.alg.get_policy(), run_dir / "exported" / "policy.onnx")
   return run_dir

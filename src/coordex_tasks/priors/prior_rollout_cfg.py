@@ -17,12 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from coordex import mdp
-from coordex.managers import ObsGroupCfg, ObsTermCfg, TerminationTermCfg, term
+from coordex.managers import ObsGroupCfg, TerminationTermCfg, term
 from coordex.mdp import tracking
-from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action
+from coordex.mdp.latent_action import LatentPriorActionCfg
 from coordex.train.agent_cfg import MlpCfg, PpoRunnerCfg
+from coordex_tasks.priors.downstream_obs import BodyPriorInputObs
 from coordex_tasks.robots import WUJI_JOINT_NAMES
-from coordex_tasks.tracking_body.body_tracking_env_cfg import BodyProprioObs, BodyTrackingCfg, BodyTrackingEvents
+from coordex_tasks.tracking_body.body_tracking_env_cfg import BodyTrackingCfg, BodyTrackingEvents
 
 
 @dataclass
@@ -34,13 +35,8 @@ class RolloutActions:
 
 
 @dataclass
-class RolloutPriorObs(BodyProprioObs):
-  actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "body"}, history_length=5)
-
-
-@dataclass
 class RolloutObservations:
-  prior: RolloutPriorObs = field(default_factory=RolloutPriorObs)
+  prior: BodyPriorInputObs = field(default_factory=BodyPriorInputObs)
   actor: ObsGroupCfg | None = None
 
 
