@@ -5,33 +5,14 @@ body and (EMA-smoothed) hand through their latent action terms."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
-import pytest
 import torch
 
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.mdp.latent_action import LatentPriorActionCfg
 from coordex.priors.artifact import load_prior
 from coordex.train.overrides import apply_overrides
-from coordex.train.runner import train
 from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
-from coordex_tasks.tracking_hand.hand_library import build_hand_library
-
-ASSETS = Path(__file__).resolve().parents[1] / "assets"
-TINY = ["scene.num_envs=2", "agent.max_iterations=1", "agent.num_steps_per_env=4", "device=cpu"]
-
-
-@pytest.fixture(scope="module")
-def priors(tmp_path_factory) -> dict[str, Path]:
-  root = tmp_path_factory.mktemp("priors")
-  demo = sorted((ASSETS / "demos" / "walkgrab").glob("*.npz"))[0]
-  build_hand_library(demo, root / "hand", seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
-  body = train(apply_overrides(make_task_cfg("BodyPrior"), TINY), TINY, log_root=root)
-  hand_overrides = [*TINY, f"commands.motion.motions={root / 'hand'}"]
-  hand = train(apply_overrides(make_task_cfg("HandPrior"), hand_overrides), hand_overrides, log_root=root)
-  return {"body": body / "prior", "hand": hand / "prior"}
-
 
 @dataclass
 class _Observations:
@@ -47,7 +28,8 @@ class _Actions:
   hand: LatentPriorActionCfg = field(default_factory=LatentPriorActionCfg)
 
 
-def test_both_priors_drive_the_whole_robot_with_zero_residuals(priors):
+def test_both_priors_drive_the_whole_robot_with_zero_residuals(tiny_priors):
+  priors = tiny_priors
   cfg = apply_overrides(make_task_cfg("BodyPriorRollout"), ["scene.num_envs=2", "device=cpu"])
   cfg.actions = _Actions(body=LatentPriorActionCfg(prior=str(priors["body"]), obs_group="body_prior"),
                          hand=LatentPriorActionCfg(prior=str(priors["hand"]), obs_group="hand_prior", ema=0.4))

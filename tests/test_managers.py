@@ -122,6 +122,27 @@ def test_termination_term_must_return_bool():
     env.step(zero_action(env))
 
 
+def test_a_success_is_terminal_but_counted_apart_from_failures():
+  @dataclass
+  class Terminations:
+    deadline: TerminationTermCfg = term(TerminationTermCfg, func=envs_at_step, time_out=True,
+                                        params={"env_ids": (0, 1, 2), "at_step": 2})
+    success: TerminationTermCfg = term(TerminationTermCfg, func=envs_at_step, success=True,
+                                       params={"env_ids": (1,), "at_step": 2})
+    failure: TerminationTermCfg = term(TerminationTermCfg, func=envs_at_step, params={"env_ids": (2,), "at_step": 2})
+
+  env = ManagerBasedRlEnv(cartpole_cfg(terminations=Terminations()))
+  env.step(zero_action(env))
+  _, _, terminated, time_outs, _ = env.step(zero_action(env))
+  # A success on the time limit's step is terminal (no bootstrap), and no failure.
+  assert terminated.tolist() == [False, True, True, False]
+  assert time_outs.tolist() == [True, False, False, False]
+  assert env.termination_manager.successes.tolist() == [False, True, False, False]
+  assert "success                          success" in env.termination_manager.describe()
+  with pytest.raises(ValueError, match="time-out or a success"):
+    TerminationTermCfg(func=mdp.time_out, time_out=True, success=True)
+
+
 # --------------------------------------------------------------------------------------------------
 # events
 
@@ -319,6 +340,44 @@ def test_curriculum_and_metrics_logged_at_reset():
   assert float(log["Metrics/episode_step"]) == pytest.approx((n + 1) / 2)
   assert float(log["Metrics/env_index"]) == pytest.approx(1.5)
   assert torch.equal(env.metrics_manager.steps, torch.zeros(NUM_ENVS))
+
+
+def test_max_metrics_log_the_episode_maximum_even_when_negative():
+  def negative_step(env) -> torch.Tensor:
+    return -10.0 + env.episode_length_buf.float()
+
+  @dataclass
+  class Metrics:
+    peak_step: MetricTermCfg = term(MetricTermCfg, func=step_value, reduce="max")
+    peak_negative: MetricTermCfg = term(MetricTermCfg, func=negative_step, reduce="max")
+
+  env = ManagerBasedRlEnv(cartpole_cfg(metrics=Metrics(), terminations=TimeOutOnly(), episode_length_s=0.1))
+  n = env.max_episode_length
+  _, _, _, _, extras = run(env, n)
+  assert float(extras["log"]["Metrics/peak_step"]) == pytest.approx(n)
+  assert float(extras["log"]["Metrics/peak_negative"]) == pytest.approx(-10.0 + n)
+  with pytest.raises(ValueError, match="reduce='min'"):
+    MetricTermCfg(func=step_value, reduce="min")
+
+
+def test_a_profile_bins_samples_and_counts_those_outside_its_range():
+  from coordex.managers import ProfileRecorder, ProfileTermCfg
+
+  def samples(env):
+    return torch.tensor([-0.05, 0.05, 0.06, 0.31]), torch.tensor([1.0, 2.0, 4.0, 9.0])
+
+  @dataclass
+  class Profiles:
+    speed: ProfileTermCfg = term(ProfileTermCfg, func=samples, low=0.0, high=0.3, width=0.1)
+
+  recorder = ProfileRecorder(Profiles(), SimpleNamespace(num_envs=4, device=torch.device("cpu")))
+  recorder.record(torch.tensor([True, True, True, True]))
+  recorder.record(torch.tensor([False, True, False, False]))
+  out = recorder.results()["speed"]
+  assert out["count"] == [3, 0, 0] and out["outside"] == 2
+  assert out["mean"][0] == pytest.approx((2 + 4 + 2) / 3) and out["mean"][1] is None
+  assert out["std"][0] == pytest.approx(float(torch.tensor([2.0, 4.0, 2.0]).std(unbiased=False)))
+  assert out["centers"] == pytest.approx([0.05, 0.15, 0.25])
 
 
 # --------------------------------------------------------------------------------------------------

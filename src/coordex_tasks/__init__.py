@@ -6,3 +6,4 @@ from coordex_tasks import tracking_body  # noqa: F401
 from coordex_tasks import tracking_hand  # noqa: F401
 from coordex_tasks import demos  # noqa: F401
 from coordex_tasks import priors  # noqa: F401
+from coordex_tasks import walkgrab  # noqa: F401

@@ -1,8 +1,11 @@
-"""coordex-eval checkpoint=PATH [episodes=1000] [json=out.json] [key=value ...]
+"""coordex-eval checkpoint=PATH [episodes=1000] [json=out.json] [plots=DIR] [key=value ...]
 coordex-eval task=NAME [episodes=1000] [key=value ...]      (no policy: zero actions)
 
-Runs the policy (mean action) until that many episodes have ended and prints the failure rate,
-mean return and every per-episode metric the task logs (e.g. base_velocity/error_vel_xy). Given a
+Runs the policy (mean action) until that many episodes have ended and prints the failure and
+success rates, mean return, the share of episodes each termination ended, and every per-episode
+metric the task logs (e.g. base_velocity/error_vel_xy). A task's binned profiles (e.g. WalkGrab's
+velocity against the distance to the bottle) go into the json and, with plots=DIR, into
+DIR/<profile>.png. Given a
 task and no checkpoint, every action is zero: through a frozen-prior latent action that is the
 prior mean, e.g. `coordex-eval task=BodyPriorRollout actions.body.prior=<prior folder>`.
 """
@@ -23,7 +26,13 @@ def main(argv: list[str] | None = None) -> None:
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
-  opts, overrides = split_args(argv, {"checkpoint": None, "task": None, "episodes": "1000", "json": None})
+  opts, overrides = split_args(argv, {"checkpoint": None, "task": None, "episodes": "1000", "json": None, "plots": None})
+  if opts["plots"]:
+    try:
+      import matplotlib  # noqa: F401
+    except ImportError:
+      raise SystemExit("error: plots= needs matplotlib (pip install matplotlib); the json= file holds the same "
+                       "profiles") from None
   if opts["checkpoint"] is None and opts["task"]:
     checkpoint, info = None, None
     cfg = build_task_cfg(opts["task"], overrides)
@@ -37,10 +46,20 @@ def main(argv: list[str] | None = None) -> None:
 
   with user_errors():
     result = evaluate(cfg, checkpoint, info, episodes=positive_int("episodes", opts["episodes"]))
-  print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  mean return {result.mean_return:.3f}  "
-        f"mean length {result.mean_length_s:.2f} s")
+  print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  success rate {result.success_rate:.3f}  "
+        f"mean return {result.mean_return:.3f}  mean length {result.mean_length_s:.2f} s")
+  for key, value in result.terminations.items():
+    print(f"  ended by {key:<31} {value:.4f}")
   for key, value in result.metrics.items():
     print(f"  {key:<40} {value:.4f}")
+  if opts["plots"]:
+    from coordex.managers.profile import plot_profile
+
+    out = Path(opts["plots"])
+    out.mkdir(parents=True, exist_ok=True)
+    for name, profile in result.profiles.items():
+      plot_profile(profile, str(out / f"{name}.png"))
+      print(f"  profile {name} -> {out / f'{name}.png'}")
   if opts["json"]:
     Path(opts["json"]).write_text(json.dumps({"checkpoint": str(checkpoint), **result.to_dict()}, indent=2))
 

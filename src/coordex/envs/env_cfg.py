@@ -36,6 +36,8 @@ class ManagerBasedRlEnvCfg:
   """Dataclass of CurriculumTermCfg fields."""
   metrics: object = None
   """Dataclass of MetricTermCfg fields."""
+  profiles: object = None
+  """Dataclass of ProfileTermCfg fields: binned profiles that `coordex-eval` records (not used in training)."""
   device: str = "cpu"
   """cpu, cuda or cuda:N."""
   seed: int = 42

@@ -7,6 +7,7 @@ from coordex.managers.event_manager import EventManager, EventTermCfg
 from coordex.managers.metrics_manager import MetricsManager, MetricTermCfg
 from coordex.managers.noise import GaussianNoiseCfg, UniformNoiseCfg
 from coordex.managers.observation_manager import ObservationManager, ObsGroupCfg, ObsTermCfg
+from coordex.managers.profile import ProfileRecorder, ProfileTermCfg
 from coordex.managers.reward_manager import RewardManager, RewardTermCfg
 from coordex.managers.term import TermCfg, term
 from coordex.managers.termination_manager import TerminationManager, TerminationTermCfg
@@ -14,6 +15,7 @@ from coordex.managers.termination_manager import TerminationManager, Termination
 __all__ = [
   "ActionManager", "ActionTerm", "ActionTermCfg", "CommandManager", "CommandTerm", "CommandTermCfg",
   "CurriculumManager", "CurriculumTermCfg", "EventManager", "EventTermCfg", "GaussianNoiseCfg",
-  "MetricTermCfg", "MetricsManager", "ObsGroupCfg", "ObsTermCfg", "ObservationManager", "RewardManager",
+  "MetricTermCfg", "MetricsManager", "ObsGroupCfg", "ObsTermCfg", "ObservationManager", "ProfileRecorder",
+  "ProfileTermCfg", "RewardManager",
   "RewardTermCfg", "TermCfg", "TerminationManager", "TerminationTermCfg", "UniformNoiseCfg", "term",
 ]

@@ -1,4 +1,4 @@
-"""Metrics: per-step quantities averaged over each episode and logged (not part of the reward)."""
+"""Metrics: per-step quantities reduced over each episode and logged (not part of the reward)."""
 
 from __future__ import annotations
 
@@ -9,17 +9,27 @@ import torch
 
 from coordex.managers.term import ResolvedTerm, TermCfg, iter_terms
 
+REDUCTIONS = ("mean", "max")
+
 
 @dataclass
 class MetricTermCfg(TermCfg):
   """One metric; its function returns a (num_envs,) tensor each step."""
+
+  reduce: str = "mean"
+  """Per episode: "mean" over its steps, or "max" (with a 0/1 indicator: whether it ever happened)."""
+
+  def __post_init__(self) -> None:
+    if self.reduce not in REDUCTIONS:
+      raise ValueError(f"metric reduce={self.reduce!r}: use one of {REDUCTIONS}")
 
 
 class MetricsManager:
   def __init__(self, cfg: object, env: Any):
     self._env = env
     self.terms = [ResolvedTerm(n, t, env) for n, t in iter_terms(cfg, MetricTermCfg)]
-    self.sums = {t.name: torch.zeros(env.num_envs, device=env.device) for t in self.terms}
+    self.sums = {t.name: torch.full((env.num_envs,), self._start(t), device=env.device) for t in self.terms}
+    """Per world: the sum of the term's values this episode ("mean"), or their maximum ("max")."""
     self.steps = torch.zeros(env.num_envs, device=env.device)
 
   def compute(self, valid: torch.Tensor | None = None) -> None:
@@ -28,13 +38,26 @@ class MetricsManager:
     self.steps += counted
     for t in self.terms:
       value = t(self._env)
-      self.sums[t.name] += value if valid is None else torch.where(valid, value, torch.zeros_like(value))
+      acc = self.sums[t.name]
+      if t.cfg.reduce == "max":
+        acc.copy_(torch.maximum(acc, value) if valid is None else torch.where(valid, torch.maximum(acc, value), acc))
+      else:
+        acc += value if valid is None else torch.where(valid, value, torch.zeros_like(value))
+
+  @staticmethod
+  def _start(t: ResolvedTerm) -> float:
+    return -torch.inf if t.cfg.reduce == "max" else 0.0
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
-    steps = self.steps[env_ids].clamp(min=1)
-    log = {f"Metrics/{t.name}": (self.sums[t.name][env_ids] / steps).mean() for t in self.terms}
+    """Log each metric's mean over the ending episodes (an episode of no counted step reads 0)."""
+    steps = self.steps[env_ids]
+    log = {}
     for t in self.terms:
-      self.sums[t.name].index_fill_(0, env_ids, 0.0)
+      acc = self.sums[t.name][env_ids]
+      value = acc if t.cfg.reduce == "max" else acc / steps.clamp(min=1)
+      log[f"Metrics/{t.name}"] = torch.where(steps > 0, value, torch.zeros_like(value)).mean()
+    for t in self.terms:
+      self.sums[t.name].index_fill_(0, env_ids, self._start(t))
       t.reset(env_ids)
     self.steps.index_fill_(0, env_ids, 0.0)
     return log

@@ -1,4 +1,5 @@
-"""Terminations: failures end an episode for good; time-outs only truncate it (values bootstrap)."""
+"""Terminations: failures and successes end an episode for good; time-outs only truncate it (values
+bootstrap). A success is terminal for PPO like a failure, but evaluation does not count it as one."""
 
 from __future__ import annotations
 
@@ -16,10 +17,19 @@ class TerminationTermCfg(TermCfg):
 
   time_out: bool = False
   """True for truncations (episode length, commands ran out), which PPO bootstraps through."""
+  success: bool = False
+  """True for the task's completion: terminal, but neither a failure nor a time-out."""
+
+  def __post_init__(self) -> None:
+    if self.time_out and self.success:
+      raise ValueError("a termination is a time-out or a success, not both: a success ends the episode for good")
 
 
 class TerminationManager:
-  """Evaluates the conditions and keeps the failures apart from the time-outs."""
+  """Evaluates the conditions and keeps the failures, the successes and the time-outs apart.
+
+  `terminated` holds every terminal end (failures and successes), `successes` the successes among
+  them, `time_outs` the truncations that neither failed nor succeeded."""
 
   def __init__(self, cfg: object, env: Any):
     self._env = env
@@ -27,11 +37,13 @@ class TerminationManager:
     n = env.num_envs
     self.terminated = torch.zeros(n, dtype=torch.bool, device=env.device)
     self.time_outs = torch.zeros_like(self.terminated)
+    self.successes = torch.zeros_like(self.terminated)
     self.term_values = {t.name: torch.zeros_like(self.terminated) for t in self.terms}
 
   def compute(self) -> torch.Tensor:
     self.terminated.zero_()
     self.time_outs.zero_()
+    self.successes.zero_()
     for t in self.terms:
       value = t(self._env)
       if value.shape != self.terminated.shape or value.dtype != torch.bool:
@@ -44,7 +56,9 @@ class TerminationManager:
         self.time_outs |= value
       else:
         self.terminated |= value
-    # An episode that fails on its last step is a failure, not a truncation.
+        if t.cfg.success:
+          self.successes |= value
+    # An episode that fails or succeeds on its last step is not a truncation.
     self.time_outs &= ~self.terminated
     return self.terminated | self.time_outs
 
@@ -60,5 +74,5 @@ class TerminationManager:
 
   def describe(self) -> str:
     return "terminations\n" + "\n".join(
-      f"  {t.name:<32} {'time-out' if t.cfg.time_out else 'failure'}" for t in self.terms
+      f"  {t.name:<32} {'time-out' if t.cfg.time_out else 'success' if t.cfg.success else 'failure'}" for t in self.terms
     )

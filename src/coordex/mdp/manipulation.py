@@ -1,7 +1,8 @@
-"""Hand-object terms shared by the manipulation tasks: fingertip contact forces, object pose in the
-robot's base frame, and the grasp predicate of the paper (tab:task_success): the fingertips' mean
-distance to the object below `distance`, at least `min_contacts` fingertip sensors above `force`
-newtons, one of them the thumb (the first sensor).
+"""Hand-object terms shared by the manipulation tasks: fingertip contact forces, object and body poses
+in the robot's base frame or in a hand frame, the object's lift, and the grasp predicate of the paper
+(tab:task_success): the fingertips' mean distance to the object below `distance`, at least
+`min_contacts` fingertip sensors above `force` newtons, one of them the thumb (the first sensor).
+The predicate is computed once per step and shared by every term that asks.
 
 Contact sensors are MuJoCo contact sensors reading (found, net force x, y, z), as
 `coordex_tasks.robots.fingertip_contact_sensors` declares them, thumb first; forces are as the sensor
@@ -40,15 +41,42 @@ def object_grasped(
 ) -> torch.Tensor:
   """(N,) bool: tips within `distance` of the object on average and >= min_contacts tips pressing with
   more than `force` N, the thumb (first sensor) among them."""
-  pressing = fingertip_force_magnitudes(env, sensors) > force
-  near = fingertip_object_distance(env, object, sites, entity) < distance
-  return near & pressing[:, 0] & (pressing.sum(dim=1) >= min_contacts)
+  def compute() -> torch.Tensor:
+    pressing = fingertip_force_magnitudes(env, sensors) > force
+    near = fingertip_object_distance(env, object, sites, entity) < distance
+    return near & pressing[:, 0] & (pressing.sum(dim=1) >= min_contacts)
+
+  return state._cached(env, ("object_grasped", object, sites, sensors, distance, force, min_contacts), compute)
+
+
+def object_lift(env: Any, object: str, rest_height: float) -> torch.Tensor:
+  """(N,) how far the object's origin is above `rest_height` (where it rests at the start) [m], >= 0."""
+  return (state.root_pos_w(env, object)[:, 2] - rest_height).clamp(min=0.0)
 
 
 def object_pose_b(env: Any, object: str, entity: str = "robot") -> torch.Tensor:
   """(N, 9) the object's position and orientation (first two rotation-matrix columns) in the robot's
   base frame."""
-  base_pos, base_quat = state.root_pos_w(env, entity), state.root_quat_w(env, entity)
-  inv = quat_conjugate(base_quat)
-  pos = quat_apply(inv, state.root_pos_w(env, object) - base_pos)
-  return torch.cat([pos, rotmat_first_two_columns(quat_mul(inv, state.root_quat_w(env, object)))], dim=1)
+  return _relative_pose(state.root_pos_w(env, entity), state.root_quat_w(env, entity), state.root_pos_w(env, object),
+                        state.root_quat_w(env, object))
+
+
+def body_pose_in(env: Any, entity: str, body: str, frame_entity: str = "robot", frame_body: str | None = None
+                 ) -> torch.Tensor:
+  """(N, 9) the pose of `body` of `entity` (fixed or free: e.g. a table top, a bottle) in the frame of
+  `frame_body` of `frame_entity`, or of that entity's root (base frame) when frame_body is None."""
+  # Index with the (1,) id tensor, then drop the axis: a 0-d tensor index would read the id on the host.
+  ids = env.scene[entity].body_index(body)
+  pos, quat = env.sim.xpos[:, ids][:, 0], env.sim.xquat[:, ids][:, 0]
+  if frame_body is None:
+    frame_pos, frame_quat = state.root_pos_w(env, frame_entity), state.root_quat_w(env, frame_entity)
+  else:
+    fid = env.scene[frame_entity].body_index(frame_body)
+    frame_pos, frame_quat = env.sim.xpos[:, fid][:, 0], env.sim.xquat[:, fid][:, 0]
+  return _relative_pose(frame_pos, frame_quat, pos, quat)
+
+
+def _relative_pose(frame_pos: torch.Tensor, frame_quat: torch.Tensor, pos: torch.Tensor, quat: torch.Tensor
+                   ) -> torch.Tensor:
+  inv = quat_conjugate(frame_quat)
+  return torch.cat([quat_apply(inv, pos - frame_pos), rotmat_first_two_columns(quat_mul(inv, quat))], dim=1)

@@ -39,3 +39,8 @@ def last_action(env: Any, term: str | None = None) -> torch.Tensor:
 
 def generated_commands(env: Any, command: str) -> torch.Tensor:
   return env.command_manager.get(command)
+
+
+def single_stage_one_hot(env: Any) -> torch.Tensor:
+  """(N, 1) ones: the stage one-hot of a task with one stage (its layout matches the staged tasks')."""
+  return torch.ones(env.num_envs, 1, device=env.device)

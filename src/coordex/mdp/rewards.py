@@ -130,3 +130,19 @@ class FeetAirTime:
   def reset(self, env_ids: torch.Tensor) -> None:
     self.air.index_fill_(0, env_ids, 0.0)
     self.was_contact.index_fill_(0, env_ids, True)
+
+
+def termination_flag(env: Any, name: str) -> torch.Tensor:
+  """1 on the step the termination term `name` fires (its value this step, whether or not it is the
+  episode's end reason): e.g. a success bonus or a fall penalty."""
+  return env.termination_manager.term_values[name].float()
+
+
+def time_out_flag(env: Any) -> torch.Tensor:
+  """1 on the step an episode is truncated by a time-out (and neither failed nor succeeded)."""
+  return env.termination_manager.time_outs.float()
+
+
+def contact_count(env: Any, sensors: tuple[str, ...], force: float) -> torch.Tensor:
+  """How many of the contact sensors read more than `force` newtons."""
+  return torch.stack([state.contact_force(env, s) > force for s in sensors], dim=1).float().sum(dim=1)

@@ -13,14 +13,20 @@ import torch
 from coordex.utils.math import quat_apply_inverse
 
 GRAVITY_DIR = (0.0, 0.0, -1.0)
-_GRAVITY: dict[torch.device, torch.Tensor] = {}
+_CONSTANTS: dict[tuple, torch.Tensor] = {}
+
+
+def constant(values: tuple[float, ...], device: torch.device) -> torch.Tensor:
+  """A constant vector on `device`, made once: a host-to-device copy every step would synchronize the
+  stream, and cannot be captured in a CUDA graph. Treat it as read-only."""
+  key = (tuple(values), str(device))
+  if key not in _CONSTANTS:
+    _CONSTANTS[key] = torch.tensor(values, dtype=torch.float32, device=device)
+  return _CONSTANTS[key]
 
 
 def _gravity(device: torch.device) -> torch.Tensor:
-  # Made once per device: a host-to-device copy every step would also synchronize the stream.
-  if device not in _GRAVITY:
-    _GRAVITY[device] = torch.tensor(GRAVITY_DIR, device=device)
-  return _GRAVITY[device]
+  return constant(GRAVITY_DIR, device)
 
 
 def _floating(env: Any, entity: str):
@@ -42,10 +48,11 @@ def root_quat_w(env: Any, entity: str = "robot") -> torch.Tensor:
 
 def root_lin_vel_b(env: Any, entity: str = "robot") -> torch.Tensor:
   """Base linear velocity in the base frame (MuJoCo's free-joint qvel is world-frame linear)."""
-  return _cached(env, ("root_lin_vel_b", entity), lambda: _rotate_into_base(env, entity, _root_lin_vel_w(env, entity)))
+  return _cached(env, ("root_lin_vel_b", entity), lambda: _rotate_into_base(env, entity, root_lin_vel_w(env, entity)))
 
 
-def _root_lin_vel_w(env: Any, entity: str) -> torch.Tensor:
+def root_lin_vel_w(env: Any, entity: str = "robot") -> torch.Tensor:
+  """World-frame linear velocity of the root (MuJoCo's free-joint qvel)."""
   ent = _floating(env, entity)
   return env.sim.qvel[:, ent.root_dof_adr : ent.root_dof_adr + 3]
 

@@ -32,3 +32,8 @@ def illegal_contact(env: Any, sensors: tuple[str, ...]) -> torch.Tensor:
   """Any of the given contact sensors touches (e.g. torso or knees on the ground)."""
   found = torch.stack([env.sim.sensordata[:, env.scene.sensor(s).adr] > 0 for s in sensors], dim=1)
   return found.any(dim=1)
+
+
+def fell(env: Any, limit_angle: float, minimum_height: float, entity: str = "robot") -> torch.Tensor:
+  """The base tilted more than limit_angle [rad] from upright, or sank below minimum_height [m]."""
+  return bad_orientation(env, limit_angle, entity) | root_height_below(env, minimum_height, entity)

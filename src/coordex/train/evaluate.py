@@ -1,8 +1,9 @@
 """Evaluate a trained policy over many episodes: returns, failure rate and every logged metric.
 
 Metrics come from what the env logs as episodes end (`Metrics/...`, e.g. the velocity command's
-tracking error): each is the mean over the episodes that ended in a step, so it is weighted by
-their count here to give a per-episode mean.
+tracking error; `Episode_Termination/...`, the share of episodes each termination ended): each is
+the mean over the episodes that ended in a step, so it is weighted by their count here to give a
+per-episode mean. A task's `profiles` are recorded over every step of every running episode.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import torch
 from coordex.envs.registry import TaskCfg
 from coordex.envs.rl_env import ManagerBasedRlEnv
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
+from coordex.managers.profile import ProfileRecorder
 from coordex.train.play import load_policy
 
 
@@ -23,11 +25,17 @@ class EvalResult:
   episodes: int
   """Episodes that ended (failure or time-out)."""
   failure_rate: float
-  """Fraction of episodes ended by a failure termination (falls), not by the time limit."""
+  """Fraction of episodes ended by a failure termination (falls), not by the time limit or a success."""
+  success_rate: float
+  """Fraction of episodes ended by a success termination (0 for tasks without one)."""
   mean_return: float
   mean_length_s: float
   metrics: dict[str, float] = field(default_factory=dict)
   """Per-episode means of the env's Metrics/ logs."""
+  terminations: dict[str, float] = field(default_factory=dict)
+  """Share of the episodes that each termination term ended (several may end one episode)."""
+  profiles: dict[str, dict] = field(default_factory=dict)
+  """The task's binned profiles (coordex.managers.profile), by name."""
 
   def to_dict(self) -> dict:
     return asdict(self)
@@ -50,25 +58,30 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
     vec_env, policy = load_policy(env, cfg, checkpoint, info)
   max_steps = max_steps or 10 * env.max_episode_length * max(1, episodes // env.num_envs + 1)
   running = torch.zeros(env.num_envs, device=env.device)
-  returns, lengths, failures = [], [], 0
+  returns, lengths, failures, successes = [], [], 0, 0
   weighted: dict[str, float] = {}
+  profiles = ProfileRecorder(cfg.profiles, env)
   obs = vec_env.get_observations()
   with torch.inference_mode():
     for _ in range(max_steps):
       lengths_before = env.episode_length_buf.clone()
       obs, reward, dones, extras = vec_env.step(policy(obs))
-      terminated = dones.bool() & ~extras["time_outs"]
+      succeeded = env.termination_manager.successes & dones.bool()
+      terminated = dones.bool() & ~extras["time_outs"] & ~succeeded
       running += reward
+      if profiles.terms:  # the state of finished worlds is already the next episode's
+        profiles.record(~dones.bool())
       done = dones.nonzero(as_tuple=False).squeeze(-1)
       if done.numel() == 0:
         continue
       count = done.numel()
       failures += int(terminated[done].sum())
+      successes += int(succeeded[done].sum())
       returns += running[done].tolist()
       lengths += ((lengths_before[done] + 1).float() * env.step_dt).tolist()
       running[done] = 0.0
       for key, value in extras["log"].items():
-        if key.startswith("Metrics/"):
+        if key.startswith(("Metrics/", "Episode_Termination/")):
           weighted[key] = weighted.get(key, 0.0) + float(value) * count
       if len(returns) >= episodes:
         break
@@ -76,6 +89,10 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   if n == 0:
     raise RuntimeError(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
   return EvalResult(
-    episodes=n, failure_rate=failures / n, mean_return=sum(returns) / n, mean_length_s=sum(lengths) / n,
-    metrics={key.removeprefix("Metrics/"): total / n for key, total in weighted.items()},
+    episodes=n, failure_rate=failures / n, success_rate=successes / n, mean_return=sum(returns) / n,
+    mean_length_s=sum(lengths) / n,
+    metrics={k.removeprefix("Metrics/"): total / n for k, total in weighted.items() if k.startswith("Metrics/")},
+    terminations={k.removeprefix("Episode_Termination/"): total / n for k, total in weighted.items()
+                  if k.startswith("Episode_Termination/")},
+    profiles=profiles.results(),
   )

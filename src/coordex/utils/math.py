@@ -33,10 +33,15 @@ def quat_conjugate(q_wxyz: torch.Tensor) -> torch.Tensor:
   return torch.cat([q_wxyz[..., :1], -q_wxyz[..., 1:]], dim=-1)
 
 
+def quat_yaw(q_wxyz: torch.Tensor) -> torch.Tensor:
+  """q's yaw angle [rad] (heading about world z, in (-pi, pi])."""
+  w, x, y, z = q_wxyz.unbind(-1)
+  return torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
 def yaw_quat(q_wxyz: torch.Tensor) -> torch.Tensor:
   """The heading part of q: the rotation about world z by q's yaw angle."""
-  w, x, y, z = q_wxyz.unbind(-1)
-  yaw = torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+  yaw = quat_yaw(q_wxyz)
   zero = torch.zeros_like(yaw)
   return torch.stack([torch.cos(yaw / 2), zero, zero, torch.sin(yaw / 2)], dim=-1)
 

@@ -1,0 +1,278 @@
+"""Shaping terms between a dexterous hand and one free object (paper tab:rew-walkgrab, the object-centric
+part; WalkPickTurn's hand-object stage terms are the same functions).
+
+Every term takes one `HandObjectCfg` (`params={"hand": HAND}`): which object, which fingertip sites and
+contact sensors (thumb first), the palm, and the grasp predicate's thresholds. The predicate
+(`manipulation.object_grasped`) is computed once per step for all terms. Class terms keep their
+per-world state in place, so they run inside captured steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from coordex.mdp import manipulation, state
+from coordex.utils.math import quat_apply
+
+
+@dataclass(frozen=True)
+class HandObjectCfg:
+  """The hand and the object that the hand-object terms relate."""
+
+  object: str
+  """Entity name of the free object (e.g. 'bottle')."""
+  tip_sites: tuple[str, ...]
+  """Fingertip sites of the hand entity, thumb first."""
+  tip_sensors: tuple[str, ...]
+  """One contact sensor per fingertip against the object, thumb first, in the order of tip_sites."""
+  palm_site: str
+  """Site on the palm surface."""
+  palm_body: str
+  """Body whose frame is the palm's (its `palm_normal` axis points out of the palm)."""
+  rest_height: float
+  """Height of the object's origin when it rests where the episode puts it [m] (lift is measured from it)."""
+  palm_normal: tuple[float, float, float] = (1.0, 0.0, 0.0)
+  """The palm's outward normal in palm_body's frame."""
+  entity: str = "robot"
+  grasp_distance: float = 0.10
+  """Mean fingertip-object distance below which a grasp can hold [m]."""
+  contact_force: float = 1.0
+  """A fingertip presses when its sensor reads more than this [N]."""
+  min_contacts: int = 2
+  """Pressing fingertips a grasp needs, the thumb among them."""
+
+  def __post_init__(self) -> None:
+    if len(self.tip_sites) != len(self.tip_sensors):
+      raise ValueError(f"HandObjectCfg: {len(self.tip_sites)} tip sites but {len(self.tip_sensors)} tip sensors; "
+                       "give one sensor per fingertip, thumb first")
+
+
+def grasped(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """(N,) bool: the paper's grasp predicate."""
+  return manipulation.object_grasped(env, hand.object, hand.tip_sites, hand.tip_sensors, hand.grasp_distance,
+                                     hand.contact_force, hand.min_contacts, hand.entity)
+
+
+def lift(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """(N,) the object's height above its rest height [m], >= 0."""
+  return manipulation.object_lift(env, hand.object, hand.rest_height)
+
+
+def tip_distance(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """(N,) mean fingertip distance to the object's origin [m]."""
+  return manipulation.fingertip_object_distance(env, hand.object, hand.tip_sites, hand.entity)
+
+
+def palm_distance(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """(N,) distance of the palm site to the object's origin [m]."""
+  return torch.linalg.norm(_palm_pos(env, hand) - state.root_pos_w(env, hand.object), dim=1)
+
+
+def _palm_pos(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  return env.sim.site_xpos[:, env.scene[hand.entity].site_index(hand.palm_site)][:, 0]
+
+
+def _tip_pos(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  return env.sim.site_xpos[:, env.scene[hand.entity].site_index(hand.tip_sites)]
+
+
+def _forces(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  return manipulation.fingertip_force_magnitudes(env, hand.tip_sensors)
+
+
+# -- rewards ------------------------------------------------------------------------------------------------
+
+
+def hand_object_distance(env: Any, hand: HandObjectCfg, sharpness: float = 8.5) -> torch.Tensor:
+  """1/2 [exp(-sharpness * mean distance of palm and fingertips to the object) + 1[grasped]].
+
+  The paper's printed formula is cut after its first half; the second half chosen here holds the term
+  at its maximum once the object is grasped, so that closing the fingers never costs approach reward."""
+  points = torch.cat([_palm_pos(env, hand)[:, None], _tip_pos(env, hand)], dim=1)
+  d = torch.linalg.norm(points - state.root_pos_w(env, hand.object)[:, None], dim=-1).mean(dim=1)
+  return 0.5 * (torch.exp(-sharpness * d) + grasped(env, hand).float())
+
+
+def finger_opposition(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """theta / pi, theta the angle at the object's vertical axis between the thumb tip and the mean of the
+  other fingertips (pi: thumb and fingers on opposite sides), counted while the fingertips are within
+  the grasp distance of the object (elsewhere the angle says nothing about a grasp)."""
+  tips = _tip_pos(env, hand)[..., :2] - state.root_pos_w(env, hand.object)[:, None, :2]
+  thumb, others = tips[:, 0], tips[:, 1:].mean(dim=1)
+  cos = (thumb * others).sum(dim=1) / (torch.linalg.norm(thumb, dim=1) * torch.linalg.norm(others, dim=1) + 1e-6)
+  theta = torch.acos(cos.clamp(-1.0, 1.0))
+  return theta / math.pi * (tip_distance(env, hand) < hand.grasp_distance).float()
+
+
+def fingertip_contact(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """Share of fingertips pressing on the object (> contact_force)."""
+  return (_forces(env, hand) > hand.contact_force).float().mean(dim=1)
+
+
+def grasp_force(env: Any, hand: HandObjectCfg, max_force: float = 2.0) -> torch.Tensor:
+  """Mean fingertip force on the object [N], clipped to [0, max_force]."""
+  return _forces(env, hand).mean(dim=1).clamp(0.0, max_force)
+
+
+def palm_facing(env: Any, hand: HandObjectCfg, target_cos: float = 0.47, std: float = 0.25) -> torch.Tensor:
+  """exp(-((cos a - target_cos) / std)^2), a the horizontal angle between the palm's normal and the
+  direction from the palm to the object."""
+  pid = env.scene[hand.entity].body_index(hand.palm_body)
+  rot = env.sim.xmat[:, pid][:, 0]
+  normal = rot @ state.constant(hand.palm_normal, env.device)
+  to_object = state.root_pos_w(env, hand.object) - _palm_pos(env, hand)
+  n, t = normal[:, :2], to_object[:, :2]
+  cos = (n * t).sum(dim=1) / (torch.linalg.norm(n, dim=1) * torch.linalg.norm(t, dim=1) + 1e-6)
+  return torch.exp(-torch.square((cos - target_cos) / std))
+
+
+class JointPose:
+  """sum_i w_i exp(-|q_i - q*_i|) over the given joints (the paper's thumb opposition, over the 4 thumb
+  joints toward their power-grasp targets; weights default to 1 / number of joints).
+
+  Params: entity, joint_names, targets (one per joint), weights (optional)."""
+
+  def __init__(self, env: Any, cfg: Any):
+    p = cfg.params
+    names = tuple(p["joint_names"])
+    if len(p["targets"]) != len(names):
+      raise ValueError(f"JointPose: {len(p['targets'])} targets for {len(names)} joints {names}")
+    weights = p.get("weights") or [1.0 / len(names)] * len(names)
+    self._target = torch.tensor(p["targets"], device=env.device)
+    self._weight = torch.tensor(weights, device=env.device)
+
+  def __call__(self, env: Any, entity: str, joint_names: tuple[str, ...], targets: tuple[float, ...],
+               weights: tuple[float, ...] | None = None) -> torch.Tensor:
+    q = state.joint_pos(env, entity, joint_names)
+    return (self._weight * torch.exp(-torch.abs(q - self._target))).sum(dim=1)
+
+
+class FingersKeptOpen:
+  """[1 - exp(-3 dev)] + 5 clip(dev_t - dev_{t-1}, 0, 0.02): dev the mean absolute deviation of the given
+  (non-thumb) finger joints from their open pose [rad]. Counted while the fingertips are farther than
+  the grasp distance from the object: closing the fingers early costs, closing them on it does not.
+  Use with a negative weight. Params: hand, joint_names."""
+
+  def __init__(self, env: Any, cfg: Any):
+    self._previous = torch.zeros(env.num_envs, device=env.device)
+    self._fresh = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
+
+  def __call__(self, env: Any, hand: HandObjectCfg, joint_names: tuple[str, ...]) -> torch.Tensor:
+    q = state.joint_pos(env, hand.entity, joint_names)
+    dev = torch.abs(q - state.default_joint_pos(env, hand.entity, joint_names)).mean(dim=1)
+    rise = torch.where(self._fresh, torch.zeros_like(dev), dev - self._previous).clamp(0.0, 0.02)
+    self._previous.copy_(dev)
+    self._fresh.fill_(False)
+    far = (tip_distance(env, hand) >= hand.grasp_distance).float()
+    return far * ((1.0 - torch.exp(-3.0 * dev)) + 5.0 * rise)
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self._fresh.index_fill_(0, env_ids, True)
+
+
+def object_lift_reward(env: Any, hand: HandObjectCfg, height: float = 0.05) -> torch.Tensor:
+  """(min(lift, height) / height) exp(-2 v_z^2), while grasped."""
+  v_z = state.root_lin_vel_w(env, hand.object)[:, 2]
+  return (lift(env, hand).clamp(max=height) / height) * torch.exp(-2.0 * v_z**2) * grasped(env, hand).float()
+
+
+def object_held(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """1 while grasped."""
+  return grasped(env, hand).float()
+
+
+def lifted_grasp(env: Any, hand: HandObjectCfg, min_lift: float = 0.01) -> torch.Tensor:
+  """(N,) bool: grasped with the object more than min_lift above its rest height."""
+  return grasped(env, hand) & (lift(env, hand) > min_lift)
+
+
+class SustainedGrasp:
+  """clip(seconds of uninterrupted grasp with the object lifted > min_lift / duration, 0, 1).
+  Params: hand, duration [s], min_lift [m]."""
+
+  def __init__(self, env: Any, cfg: Any):
+    self._seconds = torch.zeros(env.num_envs, device=env.device)
+
+  def __call__(self, env: Any, hand: HandObjectCfg, duration: float = 1.5, min_lift: float = 0.01) -> torch.Tensor:
+    held = lifted_grasp(env, hand, min_lift)
+    self._seconds.copy_(torch.where(held, self._seconds + env.step_dt, torch.zeros_like(self._seconds)))
+    return (self._seconds / duration).clamp(0.0, 1.0)
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self._seconds.index_fill_(0, env_ids, 0.0)
+
+
+def object_forward_progress(env: Any, hand: HandObjectCfg, speed: float = 1.0, min_lift: float = 0.01) -> torch.Tensor:
+  """clip(v_x of the object / speed, 0, 1) while it is grasped and lifted (world +x: the walking direction)."""
+  v_x = state.root_lin_vel_w(env, hand.object)[:, 0]
+  return (v_x / speed).clamp(0.0, 1.0) * lifted_grasp(env, hand, min_lift).float()
+
+
+class DropPenalty:
+  """1 on the step a `dropped` termination fires, `lifted_scale` times that once the object had been
+  lifted more than `min_lift` while grasped this episode (dropping a carried object is worse than knocking
+  it over). Use with a negative weight. Params: hand, termination (name), lifted_scale, min_lift."""
+
+  def __init__(self, env: Any, cfg: Any):
+    self._lifted = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+
+  def __call__(self, env: Any, hand: HandObjectCfg, termination: str = "dropped", lifted_scale: float = 5.0,
+               min_lift: float = 0.02) -> torch.Tensor:
+    self._lifted |= lifted_grasp(env, hand, min_lift)
+    dropped = env.termination_manager.term_values[termination].float()
+    return dropped * torch.where(self._lifted, lifted_scale, 1.0)
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self._lifted.index_fill_(0, env_ids, False)
+
+
+# -- terminations -------------------------------------------------------------------------------------------
+
+
+def object_dropped(env: Any, hand: HandObjectCfg, min_height: float, max_tilt: float = 1.0) -> torch.Tensor:
+  """(N,) bool: the object's origin fell below min_height (e.g. off its table) or its axis tilted more than
+  max_tilt [rad] from vertical (knocked over)."""
+  tilt_cos = quat_apply(state.root_quat_w(env, hand.object),
+                        state.constant((0.0, 0.0, 1.0), env.device).expand(env.num_envs, 3))[:, 2]
+  return (state.root_pos_w(env, hand.object)[:, 2] < min_height) | (tilt_cos < math.cos(max_tilt))
+
+
+class EverGrasped:
+  """Per world: whether the object has been grasped this episode (updated on every call)."""
+
+  def __init__(self, env: Any, cfg: Any):
+    self.value = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+
+  def update(self, env: Any, hand: HandObjectCfg) -> torch.Tensor:
+    self.value |= grasped(env, hand)
+    return self.value
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self.value.index_fill_(0, env_ids, False)
+
+
+class PassedWithoutGrasp(EverGrasped):
+  """(N,) bool: the robot's root is more than `margin` past the object along +x and the object was never
+  grasped this episode. Params: hand, margin [m]."""
+
+  def __call__(self, env: Any, hand: HandObjectCfg, margin: float = 0.25) -> torch.Tensor:
+    ever = self.update(env, hand)
+    passed = state.root_pos_w(env, hand.entity)[:, 0] > state.root_pos_w(env, hand.object)[:, 0] + margin
+    return passed & ~ever
+
+
+# -- metrics --------------------------------------------------------------------------------------------------
+
+
+def palm_reached(env: Any, hand: HandObjectCfg, distance: float = 0.10) -> torch.Tensor:
+  """1 while the palm is within `distance` of the object (reduce="max": whether it ever reached)."""
+  return (palm_distance(env, hand) < distance).float()
+
+
+def object_lifted(env: Any, hand: HandObjectCfg, height: float = 0.02) -> torch.Tensor:
+  """1 while the object is more than `height` above its rest height."""
+  return (lift(env, hand) > height).float()

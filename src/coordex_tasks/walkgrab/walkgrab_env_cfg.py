@@ -1,0 +1,314 @@
+"""WalkGrab: grasp and lift the bottle from the side table while walking on, then carry it past x = 2 m
+(paper §4, App. B; tab:rew-walkgrab, tab:obs-all, tab:hp-shared, tab:task_success).
+
+The policy acts in the latent spaces of the two frozen priors through the coordinated residual actor:
+28 actions, a 16-d body residual (`actions.body`, its prior decodes the 29 body joints) then a 12-d hand
+residual (`actions.hand`, its prior decodes the 20 WUJI joints, smoothed by an EMA of 0.4). Zero actions
+are the priors' means. 60 Hz control, 15 s episodes, 4096 worlds.
+
+Observation (618, actor and critic alike; noise on the actor's groups only), in this order:
+
+    task             stage one-hot 1 (one stage), projected gravity 3                         4
+    body_prior       5-frame history: base angular velocity, joint pos, joint vel, decoded action   450
+    hand_prior       wrist (palm) velocity 6, finger q 20, q_dot 20, decoded hand action 20    66
+    last_action      the previous latent action                                              28
+    hand_object      fingertip forces on the bottle 15, bottle pose in the palm frame 9      24
+    objects          bottle pose 9, table pose 9, in the base frame                          18
+    body_prior_mean  16,   hand_prior_mean  12
+
+Poses are a position and the first two rotation-matrix columns. The priors read `body_prior` and
+`hand_prior`, whose last-action terms are the decoded actions, as in distillation.
+
+Rewards: every term of tab:rew-walkgrab with its weight (x the control step, as every coordex reward).
+Where the paper is cut off or silent, the choices are:
+- hand-bottle distance: the printed formula stops after its first half; the second is 1[grasped], so
+  the term stays at its maximum once the bottle is held;
+- grasp by finger direction: the horizontal angle at the bottle axis between the thumb tip and the
+  mean of the other fingertips, counted while the fingertips are within 10 cm of the bottle;
+- thumb opposition: equal weights toward the power-grasp thumb pose; others open: the 16 non-thumb
+  joints against the open pose, counted while the fingertips are farther than 10 cm;
+- undesired table contact: six robot parts (pelvis, torso, each leg, each arm with its hand) against
+  the table, each counting once above 5 N;
+- drop: the bottle's centre below 0.5 m (off the table) or its axis tilted past 1 rad; fall: the
+  torso tilted past 1 rad or the pelvis below 0.45 m; passed without grasp: the pelvis 0.25 m past the
+  bottle without a grasp this episode. Success, fall, drop and passed-without-grasp end the episode.
+Placement: the table is fixed; the robot's start (x in [-1.0, -0.7] m, y +-5 cm, yaw +-0.05 rad) and the
+bottle's spot on the table (x +-8 cm, y -3..0 cm, any yaw) are drawn per episode, as in the demonstrations.
+
+The priors default to the shipped ones under assets/priors (`actions.body.prior=`, `actions.hand.prior=`
+take any distillation run's `<run>/prior`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from coordex import mdp
+from coordex.envs import TaskCfg
+from coordex.managers import (
+  EventTermCfg,
+  MetricTermCfg,
+  ObsGroupCfg,
+  ObsTermCfg,
+  ProfileTermCfg,
+  RewardTermCfg,
+  TerminationTermCfg,
+  UniformNoiseCfg,
+  term,
+)
+from coordex.mdp import hand_object as ho
+from coordex.mdp import hand_tracking, manipulation
+from coordex.mdp.hand_object import HandObjectCfg
+from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action, prior_mean
+from coordex.mdp.metrics import JointTargetRate
+from coordex.scene import ContactSensorCfg, SceneCfg
+from coordex.sim import SimCfg
+from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
+from coordex_tasks.objects import BOTTLE_HEIGHT, SIDE_TABLE_HEIGHT
+from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
+from coordex_tasks.robots import (
+  G1_JOINT_NAMES,
+  WUJI_FINGER_NAMES,
+  WUJI_FINGERTIP_SITES,
+  WUJI_JOINT_NAMES,
+  WUJI_PALM_BODY,
+  WUJI_PALM_SITE,
+  WUJI_POWER_GRASP,
+  fingertip_contact_sensors,
+  g1_wuji_entity,
+  grasp_sim_cfg,
+)
+from coordex_tasks.scenes import walkgrab_scene
+from coordex_tasks.walkgrab import mdp as walkgrab
+
+HAND = HandObjectCfg(
+  object="bottle", tip_sites=WUJI_FINGERTIP_SITES,
+  tip_sensors=tuple(f"{finger}_tip_contact" for finger in WUJI_FINGER_NAMES),
+  palm_site=WUJI_PALM_SITE, palm_body=WUJI_PALM_BODY, rest_height=SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT / 2,
+)
+"""The WUJI hand and the bottle: the grasp predicate's geometry and thresholds (10 cm, 1 N, 2 tips)."""
+_HAND = {"hand": HAND}
+THUMB_JOINTS = tuple(f"right_finger1_joint{k}" for k in range(1, 5))
+OTHER_FINGER_JOINTS = tuple(f"right_finger{f}_joint{k}" for f in range(2, 6) for k in range(1, 5))
+THUMB_GRASP_POSE = tuple(WUJI_POWER_GRASP[j] for j in THUMB_JOINTS)
+SUCCESS_X = 2.0
+SUCCESS_LIFT = 0.02
+
+_TABLE_PARTS = {"pelvis": False, "torso_link": False, "left_hip_pitch_link": True, "right_hip_pitch_link": True,
+                "left_shoulder_pitch_link": True, "right_shoulder_pitch_link": True}
+"""Robot parts whose table contact is penalized (True: with their subtree, e.g. the arm with its hand)."""
+TABLE_CONTACT_SENSORS = tuple(f"{body}_table" for body in _TABLE_PARTS)
+
+
+def walkgrab_task_scene() -> SceneCfg:
+  scene = walkgrab_scene(g1_wuji_entity(), num_envs=4096)
+  table = tuple(ContactSensorCfg(name=f"{body}_table", body=f"robot/{body}", subtree=subtree,
+                                 other_body="side_table/table") for body, subtree in _TABLE_PARTS.items())
+  scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("bottle/body"), *table)
+  return scene
+
+
+# -- actions -------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class WalkGrabActions:
+  body: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/body_walkgrab", obs_group="body_prior")
+  hand: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/hand_wuji", obs_group="hand_prior", ema=0.4)
+
+
+# -- observations --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TaskObs(ObsGroupCfg):
+  enable_corruption: bool = True
+  stage: ObsTermCfg = term(ObsTermCfg, func=mdp.single_stage_one_hot)
+  projected_gravity: ObsTermCfg = term(ObsTermCfg, func=mdp.projected_gravity, noise=UniformNoiseCfg(-0.05, 0.05))
+
+
+@dataclass
+class LastActionObs(ObsGroupCfg):
+  actions: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
+
+
+@dataclass
+class HandObjectObs(ObsGroupCfg):
+  enable_corruption: bool = True
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors},
+                                noise=UniformNoiseCfg(-0.5, 0.5))
+  bottle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
+                                      params={"entity": "bottle", "body": "body", "frame_body": WUJI_PALM_BODY},
+                                      noise=UniformNoiseCfg(-0.01, 0.01))
+
+
+@dataclass
+class ObjectsObs(ObsGroupCfg):
+  enable_corruption: bool = True
+  bottle_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params={"entity": "bottle", "body": "body"},
+                                 noise=UniformNoiseCfg(-0.01, 0.01))
+  table_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
+                                params={"entity": "side_table", "body": "table"}, noise=UniformNoiseCfg(-0.01, 0.01))
+
+
+_BODY_JOINTS = {"joint_names": G1_JOINT_NAMES}
+_FINGERS = {"entity": "robot", "joint_names": WUJI_JOINT_NAMES}
+
+
+@dataclass
+class CriticObs(ObsGroupCfg):
+  """The actor's 618 terms in the actor's order, without noise."""
+
+  stage: ObsTermCfg = term(ObsTermCfg, func=mdp.single_stage_one_hot)
+  projected_gravity: ObsTermCfg = term(ObsTermCfg, func=mdp.projected_gravity)
+  base_ang_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.base_ang_vel, history_length=5)
+  body_joint_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_BODY_JOINTS, history_length=5)
+  body_joint_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_BODY_JOINTS, history_length=5)
+  body_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "body"}, history_length=5)
+  wrist_velocity: ObsTermCfg = term(ObsTermCfg, func=hand_tracking.wrist_velocity_b, params={"body": WUJI_PALM_BODY})
+  finger_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_FINGERS)
+  finger_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_FINGERS)
+  hand_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "hand"})
+  last_action: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors})
+  bottle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
+                                      params={"entity": "bottle", "body": "body", "frame_body": WUJI_PALM_BODY})
+  bottle_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params={"entity": "bottle", "body": "body"})
+  table_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params={"entity": "side_table", "body": "table"})
+  body_prior_mean: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "body"})
+  hand_prior_mean: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "hand"})
+
+
+ACTOR_GROUPS = ("task", "body_prior", "hand_prior", "last_action", "hand_object", "objects", "body_prior_mean",
+                "hand_prior_mean")
+
+
+@dataclass
+class WalkGrabObservations:
+  task: TaskObs = field(default_factory=TaskObs)
+  body_prior: BodyPriorInputObs = field(default_factory=BodyPriorInputObs)
+  hand_prior: HandPriorInputObs = field(default_factory=HandPriorInputObs)
+  last_action: LastActionObs = field(default_factory=LastActionObs)
+  hand_object: HandObjectObs = field(default_factory=HandObjectObs)
+  objects: ObjectsObs = field(default_factory=ObjectsObs)
+  body_prior_mean: BodyPriorMeanObs | None = field(default_factory=BodyPriorMeanObs)
+  hand_prior_mean: HandPriorMeanObs | None = field(default_factory=HandPriorMeanObs)
+  critic: CriticObs = field(default_factory=CriticObs)
+
+
+# -- rewards, terminations -----------------------------------------------------------------------------------
+
+
+@dataclass
+class WalkGrabRewards:
+  # task / object-centric
+  hand_bottle_distance: RewardTermCfg = term(RewardTermCfg, func=ho.hand_object_distance, weight=50.0, params=_HAND)
+  finger_opposition: RewardTermCfg = term(RewardTermCfg, func=ho.finger_opposition, weight=40.0, params=_HAND)
+  fingertip_contact: RewardTermCfg = term(RewardTermCfg, func=ho.fingertip_contact, weight=15.0, params=_HAND)
+  grasp_force: RewardTermCfg = term(RewardTermCfg, func=ho.grasp_force, weight=15.0, params=_HAND)
+  palm_facing: RewardTermCfg = term(RewardTermCfg, func=ho.palm_facing, weight=15.0, params=_HAND)
+  thumb_opposition: RewardTermCfg = term(RewardTermCfg, func=ho.JointPose, weight=20.0,
+                                         params={"entity": "robot", "joint_names": THUMB_JOINTS,
+                                                 "targets": THUMB_GRASP_POSE})
+  others_open: RewardTermCfg = term(RewardTermCfg, func=ho.FingersKeptOpen, weight=-5.0,
+                                    params={**_HAND, "joint_names": OTHER_FINGER_JOINTS})
+  bottle_lift: RewardTermCfg = term(RewardTermCfg, func=ho.object_lift_reward, weight=100.0, params=_HAND)
+  hold_bottle: RewardTermCfg = term(RewardTermCfg, func=ho.object_held, weight=100.0, params=_HAND)
+  sustained_grasp: RewardTermCfg = term(RewardTermCfg, func=ho.SustainedGrasp, weight=100.0,
+                                        params={**_HAND, "duration": 1.5})
+  forward_progress: RewardTermCfg = term(RewardTermCfg, func=ho.object_forward_progress, weight=100.0, params=_HAND)
+  # locomotion / posture
+  forward_target: RewardTermCfg = term(RewardTermCfg, func=walkgrab.root_position_target, weight=25.0,
+                                       params={"target": (SUCCESS_X, 0.0)})
+  heading: RewardTermCfg = term(RewardTermCfg, func=walkgrab.heading_forward, weight=10.0, params={"std": 0.3})
+  upright: RewardTermCfg = term(RewardTermCfg, func=walkgrab.upright, weight=5.0, params={"std": 0.2})
+  y_below_zero: RewardTermCfg = term(RewardTermCfg, func=walkgrab.root_y_below_zero, weight=-10.0)
+  # termination / generic
+  success: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=500.0, params={"name": "success"})
+  action_rate: RewardTermCfg = term(RewardTermCfg, func=mdp.action_rate_l2, weight=-0.01)
+  table_contact: RewardTermCfg = term(RewardTermCfg, func=mdp.contact_count, weight=-20.0,
+                                      params={"sensors": TABLE_CONTACT_SENSORS, "force": 5.0})
+  passed_without_grasp: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=-20.0,
+                                             params={"name": "passed_without_grasp"})
+  time_out: RewardTermCfg = term(RewardTermCfg, func=mdp.time_out_flag, weight=-20.0)
+  fall: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=-10.0, params={"name": "fall"})
+  dropped: RewardTermCfg = term(RewardTermCfg, func=ho.DropPenalty, weight=-1.0,
+                                params={**_HAND, "termination": "dropped", "lifted_scale": 5.0})
+
+
+@dataclass
+class WalkGrabTerminations:
+  time_out: TerminationTermCfg = term(TerminationTermCfg, func=mdp.time_out, time_out=True)
+  success: TerminationTermCfg = term(TerminationTermCfg, func=walkgrab.walkgrab_success, success=True,
+                                     params={**_HAND, "x": SUCCESS_X, "min_lift": SUCCESS_LIFT})
+  fall: TerminationTermCfg = term(TerminationTermCfg, func=mdp.fell, params={"limit_angle": 1.0, "minimum_height": 0.45})
+  dropped: TerminationTermCfg = term(TerminationTermCfg, func=ho.object_dropped,
+                                     params={**_HAND, "min_height": 0.5, "max_tilt": 1.0})
+  passed_without_grasp: TerminationTermCfg = term(TerminationTermCfg, func=ho.PassedWithoutGrasp,
+                                                  params={**_HAND, "margin": 0.25})
+
+
+@dataclass
+class WalkGrabEvents:
+  reset_robot: EventTermCfg = term(EventTermCfg, func=mdp.reset_root_state_uniform, mode="reset",
+                                   params={"pose_range": {"x": (-1.0, -0.7), "y": (-0.05, 0.05), "yaw": (-0.05, 0.05)}})
+  reset_bottle: EventTermCfg = term(EventTermCfg, func=mdp.reset_root_state_uniform, mode="reset",
+                                    params={"entity": "bottle", "pose_range": {"x": (-0.08, 0.08), "y": (-0.03, 0.0),
+                                                                               "yaw": (-math.pi, math.pi)}})
+
+
+@dataclass
+class WalkGrabMetrics:
+  """Per episode; "max" metrics say whether it ever happened (the paper's Reach, Grasp, Stop)."""
+
+  reach: MetricTermCfg = term(MetricTermCfg, func=ho.palm_reached, reduce="max", params={**_HAND, "distance": 0.10})
+  grasp: MetricTermCfg = term(MetricTermCfg, func=ho.object_lifted, reduce="max",
+                              params={**_HAND, "height": SUCCESS_LIFT})
+  stop: MetricTermCfg = term(MetricTermCfg, func=walkgrab.stopped_near_object, reduce="max",
+                             params={**_HAND, "speed": 0.1, "distance": 0.5})
+  action_rate: MetricTermCfg = term(MetricTermCfg, func=JointTargetRate, params={"term": "body"})
+  """Mean change of the decoded body joint targets per control step [rad]."""
+  grasped_share: MetricTermCfg = term(MetricTermCfg, func=ho.object_held, params=_HAND)
+  tip_distance: MetricTermCfg = term(MetricTermCfg, func=ho.tip_distance, params=_HAND)
+  tip_contact: MetricTermCfg = term(MetricTermCfg, func=ho.fingertip_contact, params=_HAND)
+  max_lift: MetricTermCfg = term(MetricTermCfg, func=ho.lift, reduce="max", params=_HAND)
+  max_root_x: MetricTermCfg = term(MetricTermCfg, func=walkgrab.root_x, reduce="max")
+
+
+@dataclass
+class WalkGrabProfiles:
+  velocity: ProfileTermCfg = term(ProfileTermCfg, func=walkgrab.forward_velocity_vs_distance, params=_HAND,
+                                  low=-3.0, high=0.5, width=0.05, x_label="x_robot - x_bottle [m]",
+                                  y_label="forward velocity, base frame [m/s]")
+
+
+def _walkgrab_sim() -> SimCfg:
+  # Observations read site and body poses right after a reset: the forward stays on. A grasp on the
+  # walking robot needs more constraint rows than the standing robot's estimate.
+  return grasp_sim_cfg(forward_on_reset=True, nconmax=96, njmax=384)
+
+
+def walkgrab_agent() -> PpoRunnerCfg:
+  return PpoRunnerCfg(
+    num_steps_per_env=24, max_iterations=20000, save_interval=100, experiment_name="walkgrab", init_noise_std=0.22,
+    actor=CoordinatedActorCfg(), critic=MlpCfg(hidden_dims=(1024, 512, 256)),
+    actor_obs_groups=ACTOR_GROUPS, critic_obs_groups=("critic",),
+  )
+
+
+@dataclass
+class WalkGrabCfg(TaskCfg, task="WalkGrab"):
+  scene: SceneCfg = field(default_factory=walkgrab_task_scene)
+  sim: SimCfg = field(default_factory=_walkgrab_sim)
+  decimation: int = 4
+  episode_length_s: float = 15.0
+  actions: WalkGrabActions = field(default_factory=WalkGrabActions)
+  observations: WalkGrabObservations = field(default_factory=WalkGrabObservations)
+  rewards: WalkGrabRewards = field(default_factory=WalkGrabRewards)
+  terminations: WalkGrabTerminations = field(default_factory=WalkGrabTerminations)
+  events: WalkGrabEvents = field(default_factory=WalkGrabEvents)
+  metrics: WalkGrabMetrics = field(default_factory=WalkGrabMetrics)
+  profiles: WalkGrabProfiles = field(default_factory=WalkGrabProfiles)
+  agent: PpoRunnerCfg = field(default_factory=walkgrab_agent)
+  cpu_num_envs: int = 4

@@ -1,0 +1,173 @@
+"""WalkGrab on the CPU with untrained priors of the real layouts: the 618-d observation of tab:obs-all,
+its terms on a recorded demonstration's grasp (success, hold, lift, approach), the drop, pass and
+locomotion terms, the three ablations' interfaces, and the train -> eval chain with its metrics and
+velocity profile."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from coordex.envs import ManagerBasedRlEnv, make_task_cfg
+from coordex.managers.profile import plot_profile
+from coordex.motion.clip import load_clip
+from coordex.train.evaluate import evaluate
+from coordex.train.overrides import apply_overrides
+from coordex.train.runner import train
+from coordex_tasks.demos.common import finger_pose
+from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_POWER_GRASP
+from coordex_tasks.walkgrab.walkgrab_env_cfg import ACTOR_GROUPS
+
+CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "walkgrab_s0_000.npz"
+
+
+def _overrides(priors, num_envs: int = 2, task: str = "WalkGrab") -> list[str]:
+  out = [f"scene.num_envs={num_envs}", "device=cpu"]
+  cfg = make_task_cfg(task)
+  for name in ("body", "hand"):
+    if hasattr(getattr(cfg.actions, name), "prior"):
+      out.append(f"actions.{name}.prior={priors[name]}")
+  return out
+
+
+@pytest.fixture(scope="module")
+def env(tiny_priors) -> ManagerBasedRlEnv:
+  env = ManagerBasedRlEnv(apply_overrides(make_task_cfg("WalkGrab"), _overrides(tiny_priors)))
+  env.reset()
+  return env
+
+
+def _write_frames(env, clip, frames: list[int]) -> None:
+  """World i holds the recorded robot and bottle at frames[i], the fingers commanded closed; the
+  stateful terms start a new episode."""
+  everyone = torch.arange(env.num_envs)
+  env.termination_manager.reset(everyone)
+  env.reward_manager.reset(everyone)
+  robot, bottle = env.scene["robot"], env.scene["bottle"]
+  for w, k in enumerate(frames):
+    a, b = robot.root_qpos_adr, bottle.root_qpos_adr
+    env.sim.qpos[w, a : a + 3] = torch.as_tensor(clip.robot.root.pos[k])
+    env.sim.qpos[w, a + 3 : a + 7] = torch.as_tensor(clip.robot.root.quat[k])
+    env.sim.qpos[w, robot.joint_qpos_adr] = torch.as_tensor(clip.robot.joint_pos[k])
+    env.sim.qpos[w, b : b + 3] = torch.as_tensor(clip.objects["bottle"].root.pos[k])
+    env.sim.qpos[w, b + 3 : b + 7] = torch.as_tensor(clip.objects["bottle"].root.quat[k])
+  env.sim.qvel.zero_()
+  fingers = robot.joint_actuators([robot.joint_names.index(j) for j in WUJI_JOINT_NAMES])
+  env.sim.ctrl[:, fingers] = torch.as_tensor(finger_pose(WUJI_POWER_GRASP, np.zeros(20)), dtype=torch.float32)
+  env.sim.forward()
+  env.state_cache.clear()
+
+
+def _score(env) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+  """This state's termination values and per-term rewards (weighted, x dt)."""
+  env.termination_manager.compute()
+  env.reward_manager.compute(env.step_dt)
+  return dict(env.termination_manager.term_values), env.reward_manager.step_values
+
+
+def test_the_observation_is_the_papers_618_and_the_critic_sees_it_without_noise(env):
+  obs = env.observation_manager.compute()
+  widths = {g: obs[g].shape[1] for g in ACTOR_GROUPS}
+  assert widths == {"task": 4, "body_prior": 450, "hand_prior": 66, "last_action": 28, "hand_object": 24,
+                    "objects": 18, "body_prior_mean": 16, "hand_prior_mean": 12}
+  assert sum(widths.values()) == 618 and obs["critic"].shape[1] == 618
+  assert env.action_manager.action_dim == 16 + 12
+  # Same terms in the same order: with the actor's noise off (and its 5-frame history refilled) the
+  # critic is the actor's vector.
+  for group in env.observation_manager.groups:
+    env.observation_manager.group_cfgs[group].enable_corruption = False
+  for _ in range(5):
+    obs = env.observation_manager.compute()
+  torch.testing.assert_close(torch.cat([obs[g] for g in ACTOR_GROUPS], dim=1), obs["critic"])
+
+
+def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not(env):
+  clip = load_clip(CLIP)
+  success = clip.meta["success_frame"]
+  _write_frames(env, clip, [0, success])
+  ended, rewards = _score(env)
+  assert ended["success"].tolist() == [False, True]
+  assert not ended["fall"].any() and not ended["dropped"].any() and not ended["passed_without_grasp"].any()
+  for name in ("hold_bottle", "bottle_lift", "fingertip_contact", "grasp_force", "success"):
+    assert float(rewards[name][0]) == 0.0 and float(rewards[name][1]) > 0.0, name
+  assert float(rewards["hand_bottle_distance"][1]) > 10 * float(rewards["hand_bottle_distance"][0])
+  assert float(rewards["finger_opposition"][1]) > 0.0  # thumb and fingers on opposite sides of the bottle
+  assert float(rewards["forward_target"][1]) > float(rewards["forward_target"][0])
+  assert float(rewards["table_contact"].abs().sum()) == 0.0
+
+
+def test_a_knocked_over_bottle_is_dropped_and_passing_it_ungrasped_ends_the_episode(env):
+  clip = load_clip(CLIP)
+  _write_frames(env, clip, [0, 0])
+  ended, _ = _score(env)
+  assert not ended["dropped"].any() and not ended["passed_without_grasp"].any()
+  b, a = env.scene["bottle"].root_qpos_adr, env.scene["robot"].root_qpos_adr
+  env.sim.qpos[0, b + 3 : b + 7] = torch.tensor([math.cos(0.7), math.sin(0.7), 0.0, 0.0])  # tilted 1.4 rad
+  env.sim.qpos[1, a] = env.sim.qpos[1, b] + 0.3  # the pelvis 30 cm past the bottle, never grasped
+  env.sim.forward()
+  env.state_cache.clear()
+  ended, rewards = _score(env)
+  assert ended["dropped"].tolist() == [True, False]
+  assert ended["passed_without_grasp"].tolist() == [False, True]
+  assert float(rewards["dropped"][0]) == pytest.approx(-1.0 * env.step_dt)  # never lifted: x1, not x5
+
+
+def test_heading_and_side_terms_follow_the_root_pose(env):
+  clip = load_clip(CLIP)
+  _write_frames(env, clip, [0, 0])
+  a = env.scene["robot"].root_qpos_adr
+  env.sim.qpos[:, a + 1] = torch.tensor([0.0, -0.2])  # world 1 strays 20 cm toward the table
+  env.sim.qpos[:, a + 3 : a + 7] = torch.tensor([[1.0, 0.0, 0.0, 0.0], [math.cos(0.15), 0.0, 0.0, math.sin(0.15)]])
+  env.sim.forward()
+  env.state_cache.clear()
+  _, rewards = _score(env)
+  dt = env.step_dt
+  assert float(rewards["heading"][0]) == pytest.approx(10.0 * dt, rel=1e-4)
+  assert float(rewards["heading"][1]) == pytest.approx(10.0 * dt * math.exp(-(0.3 / 0.3) ** 2), rel=1e-3)
+  assert float(rewards["y_below_zero"][0]) == 0.0
+  assert float(rewards["y_below_zero"][1]) == pytest.approx(-10.0 * dt * 0.2, rel=1e-4)
+
+
+@pytest.mark.parametrize(("task", "actions", "width"), [
+  ("WalkGrabAllJoint", 49, 611), ("WalkGrabBodyPriorHandJoint", 36, 614), ("WalkGrabMonolithic", 28, 618),
+])
+def test_the_ablations_change_only_the_action_interface(tiny_priors, task, actions, width):
+  cfg = apply_overrides(make_task_cfg(task), _overrides(tiny_priors, task=task))
+  base = make_task_cfg("WalkGrab")
+  assert dataclasses.asdict(cfg.rewards) == dataclasses.asdict(base.rewards)
+  assert dataclasses.asdict(cfg.terminations) == dataclasses.asdict(base.terminations)
+  assert cfg.agent.algorithm == base.agent.algorithm and cfg.agent.num_steps_per_env == base.agent.num_steps_per_env
+  env = ManagerBasedRlEnv(cfg)
+  obs, _ = env.reset()
+  assert env.action_manager.action_dim == actions
+  assert sum(obs[g].shape[1] for g in cfg.agent.actor_obs_groups) == width == obs["critic"].shape[1]
+  for _ in range(2):
+    obs, *_ = env.step(torch.zeros(2, actions))
+  assert all(torch.isfinite(v).all() for v in obs.values())
+
+
+def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile(tiny_priors, tmp_path):
+  overrides = [*_overrides(tiny_priors), "agent.max_iterations=1", "agent.num_steps_per_env=4",
+               "episode_length_s=0.5"]
+  run = train(apply_overrides(make_task_cfg("WalkGrab"), overrides), overrides, log_root=tmp_path)
+  checkpoint = sorted(run.glob("model_*.pt"))[-1]
+  import json
+
+  info = json.loads((run / "task.json").read_text())
+  cfg = apply_overrides(make_task_cfg("WalkGrab"), overrides)
+  result = evaluate(cfg, checkpoint, info, episodes=4)
+  assert result.episodes >= 4
+  assert set(result.terminations) == {"time_out", "success", "fall", "dropped", "passed_without_grasp"}
+  assert {"reach", "grasp", "stop", "action_rate", "max_root_x"} <= set(result.metrics)
+  assert 0.0 <= result.success_rate <= 1.0 and result.failure_rate + result.success_rate <= 1.0
+  assert -1.0 <= result.metrics["max_root_x"] <= -0.6  # 0.5 s from a start in [-1.0, -0.7] m
+  profile = result.profiles["velocity"]
+  assert len(profile["centers"]) == 70 and sum(profile["count"]) + profile["outside"] > 0
+  assert sum(profile["count"][:2]) > 0  # 2.7-3.0 m behind the bottle at the start
+  plot_profile(profile, str(tmp_path / "velocity.png"))
+  assert (tmp_path / "velocity.png").stat().st_size > 1000
