@@ -4,6 +4,7 @@ and priors that do not fit the env refused by what differs."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,20 +15,18 @@ from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
 from coordex.managers import ObsGroupCfg, ObsTermCfg, term
 from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action, prior_mean
-from coordex.priors.artifact import PriorArtifactError, load_prior
+from coordex.priors.artifact import SPEC_FILE, WEIGHTS_FILE, PriorArtifactError, compact_prior, load_prior
 from coordex.train.agent_cfg import MlpCfg, PpoAlgorithmCfg, PpoRunnerCfg
 from coordex.train.overrides import apply_overrides
-from coordex.train.runner import CoordexRunner, train
+from coordex.train.runner import CoordexRunner
 from coordex_tasks.tracking_body.body_tracking_env_cfg import BodyProprioObs
 
 TINY = ["scene.num_envs=2", "agent.max_iterations=1", "agent.num_steps_per_env=4", "device=cpu"]
 
 
 @pytest.fixture(scope="module")
-def prior_dir(tmp_path_factory) -> Path:
-  root = tmp_path_factory.mktemp("prior")
-  run = train(apply_overrides(make_task_cfg("BodyPrior"), TINY), TINY, log_root=root)
-  return run / "prior"
+def prior_dir(tiny_priors) -> Path:
+  return tiny_priors["body"]
 
 
 def _env(prior: Path, **action) -> ManagerBasedRlEnv:
@@ -45,6 +44,19 @@ def test_the_distillation_run_writes_a_prior_that_says_what_it_reads_and_drives(
   assert spec.input_layout == [("base_ang_vel", 15), ("joint_pos", 145), ("joint_vel", 145), ("actions", 145)]
   assert spec.latent_dim == 16 and len(spec.joint_names) == 29 and spec.joint_names[0] == "left_hip_pitch_joint"
   assert not any(p.requires_grad for p in prior.parameters())
+
+
+def test_a_compact_prior_keeps_its_spec_and_weights_within_half_a_step_at_a_quarter_of_the_size(prior_dir, tmp_path):
+  out = compact_prior(prior_dir, tmp_path / "compact")
+  assert (out / SPEC_FILE).read_text() == (prior_dir / SPEC_FILE).read_text()
+  assert (out / WEIGHTS_FILE).stat().st_size < 0.3 * (prior_dir / WEIGHTS_FILE).stat().st_size
+  full, small = load_prior(prior_dir), load_prior(out)
+  for (name, a), (_, b) in zip(full.named_parameters(), small.named_parameters()):
+    step = a.abs().amax(dim=-1, keepdim=True) / 127.0 if a.dim() == 2 else torch.zeros(())
+    assert torch.all((a - b).abs() <= step / 2 + 1e-7), name
+  torch.testing.assert_close(small.obs_mean, full.obs_mean, rtol=0, atol=0)
+  assert compact_prior(out, tmp_path / "again")  # a compact prior compacts again (to itself)
+  torch.testing.assert_close(load_prior(tmp_path / "again").decoder.state_dict(), small.decoder.state_dict())
 
 
 def test_zero_residual_drives_the_prior_mean_decoding_exactly(prior_dir):
@@ -102,10 +114,11 @@ def test_the_prior_mean_rollout_evaluates_with_zero_actions(prior_dir, capsys):
   eval_cli.main(["task=BodyPriorRollout", f"actions.body.prior={prior_dir}", "episodes=2", "scene.num_envs=2",
                  "episode_length_s=0.5", "device=cpu"])
   out = capsys.readouterr().out
-  # "<n> episodes  failure rate <f>  mean return <r>  mean length <s> s"
-  summary = next(line for line in out.splitlines() if "failure rate" in line).split()
-  episodes, failure, length = int(summary[0]), float(summary[4]), float(summary[10])
-  assert episodes >= 2 and 0.0 <= failure <= 1.0 and 0.0 < length <= 0.5, summary
+  # "<n> episodes  failure rate <f>  success rate <s>  mean return <r>  mean length <l> s"
+  summary = next(line for line in out.splitlines() if "failure rate" in line)
+  found = re.match(r"(\d+) episodes  failure rate ([\d.]+)  success rate ([\d.]+)  .*mean length ([\d.]+) s", summary)
+  episodes, failure, success, length = int(found[1]), float(found[2]), float(found[3]), float(found[4])
+  assert episodes >= 2 and 0.0 <= failure <= 1.0 and success == 0.0 and 0.0 < length <= 0.5, summary
 
 
 def test_a_rollout_without_a_prior_stops_before_the_env_is_built():

@@ -5,7 +5,9 @@
 Writes model_<it>.pt (int8 weight matrices, no optimizer), the run's task.json and config.json, and
 learning_curve.csv (every Nth iteration of train.log). Any older model_*.pt in the destination is
 removed, so the folder holds one checkpoint. Continue training from it with
-`coordex-train task=<task> init=<destination>`; play and evaluate it like any run.
+`coordex-train task=<task> init=<destination>`; play and evaluate it like any run. A distillation
+run's prior folder is copied as <destination>/prior, its weight matrices int8 too; --prior-only
+leaves the distillation checkpoint out (the prior is what later tasks load).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from learning_curve import parse, write_curve  # noqa: E402
 
 from coordex.train.checkpoint import CONFIG_FILE, RUN_FILE, latest_checkpoint  # noqa: E402
+from coordex.priors.artifact import compact_prior  # noqa: E402
 from coordex.train.compact import save_compact  # noqa: E402
 
 
@@ -28,24 +31,29 @@ def main() -> None:
   parser.add_argument("run", type=Path)
   parser.add_argument("out", type=Path)
   parser.add_argument("--every", type=int, default=10, help="keep every Nth iteration of the learning curve")
+  parser.add_argument("--prior-only", action="store_true", help="a distillation run: ship its prior, no checkpoint")
   args = parser.parse_args()
   if not (args.run / RUN_FILE).is_file():
     raise SystemExit(f"error: {args.run} has no {RUN_FILE}: give a coordex-train run folder")
+  has_prior = (args.run / "prior").is_dir()
+  if args.prior_only and not has_prior:
+    raise SystemExit(f"error: --prior-only: {args.run} has no prior folder; only a distillation run writes one")
   checkpoint = latest_checkpoint(args.run)
   args.out.mkdir(parents=True, exist_ok=True)
   for old in args.out.glob("model_*.pt"):
-    if old.name != checkpoint.name:
+    if args.prior_only or old.name != checkpoint.name:
       old.unlink()
-  out = save_compact(checkpoint, args.out / checkpoint.name)
+  out = None if args.prior_only else save_compact(checkpoint, args.out / checkpoint.name)
   for name in (RUN_FILE, CONFIG_FILE):
     shutil.copyfile(args.run / name, args.out / name)
-  if (args.run / "prior").is_dir():  # a distillation run's frozen prior and decoder
-    shutil.copytree(args.run / "prior", args.out / "prior", dirs_exist_ok=True)
+  if has_prior:  # a distillation run's frozen prior and decoder
+    compact_prior(args.run / "prior", args.out / "prior")
   log = args.run / "train.log"
   rows = parse(log.read_text()) if log.is_file() else []
   if rows:
     write_curve(rows, str(args.out / "learning_curve.csv"), args.every)
-  print(f"{checkpoint} -> {out} ({out.stat().st_size / 1e6:.1f} MB), {len(rows)} iterations in the learning curve")
+  shipped = f"{out} ({out.stat().st_size / 1e6:.1f} MB)" if out else f"{args.out / 'prior'} (prior only)"
+  print(f"{checkpoint} -> {shipped}, {len(rows)} iterations in the learning curve")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Prior artifacts: the frozen prior and decoder of a distilled student, in a folder later tasks load.
 
 A folder holds `prior.pt` (the prior and decoder weights, the normalizer statistics of the prior's
-input) and `prior.json`, which says what the prior consumes and produces:
+input) and `prior.json`, which says what the prior consumes and produces. A shipped prior stores its
+weight matrices as int8 with row scales (`compact_prior`, coordex.utils.quantize); loading expands them.
 
     input_layout   [[term, width], ...] of the observation group it reads, in order (e.g. the body
                    prior's 5-frame history: base_ang_vel 15, joint_pos 145, joint_vel 145, actions 145)
@@ -29,8 +30,12 @@ from torch import nn
 
 from rsl_rl.modules import MLP
 
+from coordex.utils.quantize import dequantize_state, quantize_state
+
 WEIGHTS_FILE = "prior.pt"
 SPEC_FILE = "prior.json"
+_NETWORKS = ("prior", "decoder")
+_PACKED = "int8"
 
 
 class PriorArtifactError(ValueError):
@@ -139,6 +144,9 @@ def load_prior(path: str | Path, device: str | torch.device = "cpu") -> LatentPr
   try:
     spec = PriorSpec.from_json(spec_file.read_text())
     weights = torch.load(weights_file, map_location="cpu", weights_only=True)
+    packed = weights.pop(_PACKED, {})
+    for name in _NETWORKS:
+      weights[name] = dequantize_state(weights[name], packed.get(name, {}))
   except (KeyError, ValueError, TypeError, RuntimeError) as err:
     raise PriorArtifactError(f"{path}: unreadable prior ({err})") from None
   model = LatentPrior(spec)
@@ -150,3 +158,22 @@ def load_prior(path: str | Path, device: str | torch.device = "cpu") -> LatentPr
   except (KeyError, RuntimeError) as err:
     raise PriorArtifactError(f"{path}: {WEIGHTS_FILE} does not match {SPEC_FILE} ({err})") from None
   return model.to(device)
+
+
+def compact_prior(path: str | Path, out: str | Path) -> Path:
+  """Copy the prior folder `path` to `out` with int8 weight matrices (a quarter of the size); `out` may
+  be `path`. The prior's spec is copied unchanged."""
+  path, out = Path(path), Path(out)
+  load_prior(path)  # refuses a broken folder before anything is written
+  weights = torch.load(path / WEIGHTS_FILE, map_location="cpu", weights_only=True)
+  packed = weights.pop(_PACKED, {})
+  for name in _NETWORKS:
+    weights[name], packed[name] = quantize_state(dequantize_state(weights[name], packed.get(name, {})))
+  weights[_PACKED] = packed
+  spec = (path / SPEC_FILE).read_text()
+  out.mkdir(parents=True, exist_ok=True)
+  tmp = out / (WEIGHTS_FILE + ".tmp")
+  torch.save(weights, tmp)
+  tmp.replace(out / WEIGHTS_FILE)
+  (out / SPEC_FILE).write_text(spec)
+  return out

@@ -17,6 +17,8 @@ from typing import Any
 
 import torch
 
+from coordex.utils.quantize import dequantize_state, quantize_state
+
 COMPACT_KEY = "compact_int8"
 """Holds {state dict name: {parameter: (int8 values, float32 row scales)}} in a compact checkpoint."""
 
@@ -32,14 +34,7 @@ def compact(saved: dict[str, Any]) -> dict[str, Any]:
   for name, state in saved.items():
     if not name.endswith("_state_dict") or name.endswith("optimizer_state_dict"):
       continue
-    kept, packed = {}, {}
-    for key, value in state.items():
-      if torch.is_tensor(value) and value.is_floating_point() and value.dim() == 2 and value.numel() > 1024:
-        value = value.detach().float().cpu()
-        scale = value.abs().amax(dim=1, keepdim=True).clamp(min=1e-12) / 127.0
-        packed[key] = (torch.round(value / scale).clamp(-127, 127).to(torch.int8), scale)
-      else:
-        kept[key] = value.detach().cpu() if torch.is_tensor(value) else value
+    kept, packed = quantize_state(state)
     out[name] = kept
     if packed:
       quantized[name] = packed
@@ -53,10 +48,7 @@ def expand(saved: dict[str, Any]) -> dict[str, Any]:
   if not quantized:
     return saved
   for name, packed in quantized.items():
-    state = dict(saved.get(name, {}))
-    for key, (values, scale) in packed.items():
-      state[key] = values.float() * scale
-    saved[name] = state
+    saved[name] = dequantize_state(saved.get(name, {}), packed)
   return saved
 
 
