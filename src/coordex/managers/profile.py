@@ -45,22 +45,25 @@ class ProfileRecorder:
   def __init__(self, cfg: object, env: Any):
     self.terms = [ResolvedTerm(n, t, env) for n, t in iter_terms(cfg, ProfileTermCfg)]
     self._stats = {t.name: torch.zeros(3, t.cfg.num_bins, dtype=torch.float64, device=env.device) for t in self.terms}
-    self._outside = {t.name: 0 for t in self.terms}
+    self._outside = {t.name: torch.zeros((), dtype=torch.float64, device=env.device) for t in self.terms}
     self._env = env
 
   def record(self, mask: torch.Tensor) -> None:
-    """Add this step's samples of the worlds where `mask` is True."""
+    """Add this step's samples of the worlds where `mask` is True (no host read: samples outside the
+    bins add with weight 0)."""
     for t in self.terms:
       x, y = t(self._env)
       c = t.cfg
       index = torch.floor((x - c.low) / c.width).long()
       inside = mask & (index >= 0) & (index < c.num_bins) & torch.isfinite(y)
-      self._outside[t.name] += int((mask & ~inside).sum())
-      i, v = index[inside], y[inside].double()
+      self._outside[t.name] += (mask & ~inside).sum()
+      weight = inside.double()
+      value = torch.where(inside, y, torch.zeros_like(y)).double()
+      i = index.clamp(0, c.num_bins - 1)
       stats = self._stats[t.name]
-      stats[0].index_add_(0, i, torch.ones_like(v))
-      stats[1].index_add_(0, i, v)
-      stats[2].index_add_(0, i, v * v)
+      stats[0].index_add_(0, i, weight)
+      stats[1].index_add_(0, i, weight * value)
+      stats[2].index_add_(0, i, weight * value * value)
 
   def results(self) -> dict[str, dict]:
     """Per profile: bin centres, count, mean and standard deviation of y (None where a bin is empty)."""
@@ -77,7 +80,7 @@ class ProfileRecorder:
         "count": count.long().tolist(),
         "mean": [float(m) if s else None for m, s in zip(mean, seen)],
         "std": [float(d) if s else None for d, s in zip(std, seen)],
-        "outside": self._outside[t.name],
+        "outside": int(self._outside[t.name]),
       }
     return out
 
