@@ -21,7 +21,7 @@ from coordex.train.overrides import apply_overrides
 from coordex.train.runner import train
 from coordex_tasks.demos.common import finger_pose
 from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_POWER_GRASP
-from coordex_tasks.walkgrab.walkgrab_env_cfg import ACTOR_GROUPS
+from coordex_tasks.walkgrab.walkgrab_env_cfg import ACTOR_GROUPS, HAND
 
 CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "walkgrab_s0_000.npz"
 
@@ -99,6 +99,31 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   assert float(rewards["finger_opposition"][1]) > 0.0  # thumb and fingers on opposite sides of the bottle
   assert float(rewards["forward_target"][1]) > float(rewards["forward_target"][0])
   assert float(rewards["table_contact"].abs().sum()) == 0.0
+
+  # Lift gating: the same lifted bottle with the fingertip sensors silenced is not grasped, so neither
+  # the lift nor the hold counts, though the bottle is still in the air.
+  lifted = float(env.sim.qpos[1, env.scene["bottle"].root_qpos_adr + 2]) - HAND.rest_height
+  for sensor in HAND.tip_sensors:
+    s = env.scene.sensor(sensor)
+    env.sim.sensordata[1, s.adr : s.adr + s.dim] = 0.0
+  env.state_cache.clear()
+  ended, rewards = _score(env)
+  assert not ended["success"][1] and lifted > 0.0
+  assert float(rewards["bottle_lift"][1]) == 0.0 and float(rewards["hold_bottle"][1]) == 0.0
+  assert float(rewards["hand_bottle_distance"][1]) < 0.5 * 50.0 * env.step_dt  # the grasp half is gone
+
+
+def test_dropping_a_bottle_that_was_lifted_costs_five_times_more(env):
+  clip = load_clip(CLIP)
+  _write_frames(env, clip, [clip.meta["success_frame"]] * 2)
+  _score(env)  # both worlds hold the lifted bottle: the drop penalty remembers it
+  b = env.scene["bottle"].root_qpos_adr
+  env.sim.qpos[:, b + 2] = 0.3  # both bottles fall below the table top
+  env.sim.forward()
+  env.state_cache.clear()
+  ended, rewards = _score(env)
+  assert ended["dropped"].all()
+  torch.testing.assert_close(rewards["dropped"], torch.full((2,), -5.0 * env.step_dt))
 
 
 def test_a_knocked_over_bottle_is_dropped_and_passing_it_ungrasped_ends_the_episode(env):
