@@ -10,36 +10,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import re
 
-_HEADER = re.compile(r"Learning iteration (\d+)/\d+")
-_FIELDS = {
-  "Total steps": "total_steps",
-  "Steps per second": "steps_per_s",
-  "Mean reward": "mean_reward",
-  "Mean episode length": "mean_episode_length",
-  "Iteration time": "iteration_s",
-}
-
-
-def parse(text: str) -> list[dict[str, float]]:
-  rows: list[dict[str, float]] = []
-  for line in text.splitlines():
-    header = _HEADER.search(line)
-    if header:
-      rows.append({"iteration": int(header.group(1))})
-      continue
-    if not rows or ":" not in line:
-      continue
-    key, value = (part.strip() for part in line.split(":", 1))
-    name = _FIELDS.get(key) or (key.removeprefix("Metrics/") if key.startswith("Metrics/") else None)
-    if name:
-      try:
-        rows[-1][name] = float(value.rstrip("s"))
-      except ValueError:
-        pass
-  return rows
-
+from coordex.train.train_log import parse
 
 def write_curve(rows: list[dict[str, float]], out: str, every: int) -> int:
   """Write every `every`th row (and the last) as CSV; returns how many were kept."""

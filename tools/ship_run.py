@@ -19,11 +19,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from learning_curve import parse, write_curve  # noqa: E402
+from learning_curve import write_curve  # noqa: E402
 
 from coordex.train.checkpoint import CONFIG_FILE, RUN_FILE, latest_checkpoint  # noqa: E402
 from coordex.priors.artifact import compact_prior  # noqa: E402
 from coordex.train.compact import save_compact  # noqa: E402
+from coordex.train.train_log import parse  # noqa: E402
 
 
 def main() -> None:

@@ -1,0 +1,118 @@
+"""coordex-pipeline: stages skip when their artifact validates, an unfinished training stage resumes
+its own run, asking for more iterations continues a finished one, bad or mismatched artifacts are
+refused by what is wrong, and the WalkGrab chain runs end to end on the CPU (preset=tiny)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from coordex.cli import pipeline as pipeline_cli
+from coordex.train import pipeline as pl
+from coordex.train.pipeline import EvalStage, Pipeline, PipelineCfg, PipelineError, TrainStage, apply_stage_settings
+
+_FAST = ("scene.num_envs=2", "agent.num_steps_per_env=4", "agent.max_iterations=100000")
+
+
+def _cartpole() -> PipelineCfg:
+  return PipelineCfg(stages=(
+    TrainStage("policy", task="Cartpole", overrides=_FAST),
+    EvalStage("eval", checkpoint="{policy}", episodes=2, overrides=("episode_length_s=0.2",)),
+  ))
+
+
+def _pipeline(cfg: PipelineCfg, root: Path, shipped: tuple[str, ...] = ()) -> Pipeline:
+  return Pipeline(cfg, root, "Cartpole", pipeline_cli._task_cfg_factory("cpu"), shipped=shipped, device="cpu")
+
+
+def test_a_stage_out_of_time_resumes_its_own_run_and_finished_stages_are_skipped(tmp_path, monkeypatch):
+  first = _pipeline(_cartpole(), tmp_path)
+  assert first.run(max_minutes=0.03) is False  # the budget ends inside the training stage
+  rec = first.records["policy"]
+  assert rec.state == "running" and rec.iterations > 0 and first.records["eval"].state == "pending"
+  run, done = rec.artifact, rec.iterations
+
+  again = _pipeline(_cartpole(), tmp_path)  # a new invocation reads the state file
+  assert again.run(max_minutes=0.03) is False
+  assert again.records["policy"].artifact == run and again.records["policy"].iterations > done
+  assert len(list((tmp_path / "policy").glob("*/*/task.json"))) == 1  # resumed, not restarted
+
+  target = again.records["policy"].iterations + 2
+  cfg = apply_stage_settings(_cartpole(), [f"policy.agent.max_iterations={target}"])
+  finish = _pipeline(cfg, tmp_path)
+  assert finish.run() is True
+  assert finish.records["policy"].iterations == target and finish.records["policy"].state == "done"
+  result = json.loads(Path(finish.records["eval"].artifact).read_text())
+  assert result["episodes"] >= 2 and finish.records["policy"].minutes > 0.0
+
+  def must_not_train(*args, **kwargs):
+    raise AssertionError("a finished stage must be skipped")
+
+  import coordex.train.runner
+
+  monkeypatch.setattr(coordex.train.runner, "train", must_not_train)
+  skipped = _pipeline(apply_stage_settings(_cartpole(), [f"policy.agent.max_iterations={target}"]), tmp_path)
+  assert skipped.run() is True
+  assert [r["state"] for r in skipped.table()] == ["done", "done"]
+  # Asking for more iterations later continues the finished run rather than starting over.
+  monkeypatch.undo()
+  more = _pipeline(apply_stage_settings(_cartpole(), [f"policy.agent.max_iterations={target + 1}"]), tmp_path)
+  assert more.run() is True and more.records["policy"].iterations == target + 1
+  assert more.records["policy"].artifact == run
+
+
+def test_bad_or_mismatched_artifacts_and_settings_are_refused_by_what_is_wrong(tmp_path):
+  # A run folder of another task recorded as the stage's artifact.
+  other = tmp_path / "elsewhere" / "run"
+  other.mkdir(parents=True)
+  (other / "task.json").write_text(json.dumps({"task": "G1Velocity", "overrides": []}))
+  (other / "model_0.pt").write_bytes(b"")
+  state = {"task": "Cartpole", "stages": {"policy": {"state": "done", "artifact": str(other), "minutes": 0.0,
+                                                     "iterations": 1, "metric": ""}}}
+  (tmp_path / pl.STATE_FILE).write_text(json.dumps(state))
+  with pytest.raises(PipelineError, match=r"a run of task 'G1Velocity', but the stage trains 'Cartpole'"):
+    _pipeline(_cartpole(), tmp_path).run()
+  # A state file of another task's pipeline, and one that is not a state file.
+  (tmp_path / pl.STATE_FILE).write_text(json.dumps({**state, "task": "WalkGrab"}))
+  with pytest.raises(PipelineError, match="a pipeline of task 'WalkGrab', not 'Cartpole'"):
+    _pipeline(_cartpole(), tmp_path)
+  (tmp_path / pl.STATE_FILE).write_text("{")
+  with pytest.raises(PipelineError, match="not a pipeline state file"):
+    _pipeline(_cartpole(), tmp_path)
+  # A shipped artifact that is not what the stage makes; a stage with nothing shipped.
+  cfg = PipelineCfg(stages=(TrainStage("policy", task="Cartpole", shipped="policies/g1_velocity"),))
+  with pytest.raises(PipelineError, match="a run of task 'G1Velocity'"):
+    _pipeline(cfg, tmp_path / "fresh", shipped=("policy",)).run()
+  with pytest.raises(PipelineError, match=r"have no shipped artifact"):
+    _pipeline(_cartpole(), tmp_path / "fresh", shipped=("policy",))
+  # Stage settings that name no stage or no setting.
+  with pytest.raises(PipelineError, match="no stage 'teacher'"):
+    apply_stage_settings(_cartpole(), ["teacher.scene.num_envs=2"])
+  with pytest.raises(PipelineError, match=r"<stage>\.<key>=<value>"):
+    apply_stage_settings(_cartpole(), ["policy=3"])
+
+
+def test_a_stage_that_needs_an_unfinished_stage_says_which(tmp_path):
+  cfg = PipelineCfg(stages=(EvalStage("eval", checkpoint="{policy}"), TrainStage("policy", task="Cartpole")))
+  with pytest.raises(PipelineError, match="stage 'eval' needs stage 'policy', which has no finished artifact"):
+    _pipeline(cfg, tmp_path).run()
+
+
+def test_the_walkgrab_pipeline_runs_end_to_end_on_the_cpu(tmp_path, capsys):
+  root = tmp_path / "walkgrab"
+  pipeline_cli.main(["task=WalkGrab", "preset=tiny", f"root={root}", "device=cpu"])
+  table = json.loads((root / "stages.json").read_text())
+  states = {r["stage"]: r["state"] for r in table}
+  assert states == {"leg_controller": "shipped", "demos": "shipped", "hand_library": "done", "body_teacher": "done",
+                    "hand_teacher": "done", "body_prior": "done", "hand_prior": "done", "walkgrab": "done",
+                    "eval": "done"}
+  walkgrab = json.loads((Path(next(r["artifact"] for r in table if r["stage"] == "walkgrab")) / "task.json").read_text())
+  body_prior = next(r["artifact"] for r in table if r["stage"] == "body_prior")
+  assert f"actions.body.prior={body_prior}/prior" in walkgrab["overrides"]
+  assert "eval" in capsys.readouterr().out
+  with pytest.raises(SystemExit, match="preset='huge'"):
+    pipeline_cli.main(["task=WalkGrab", "preset=huge", f"root={root}"])
+  with pytest.raises(SystemExit, match="max_minutes"):
+    pipeline_cli.main(["task=WalkGrab", "max_minutes=0", f"root={root}"])
