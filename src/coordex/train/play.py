@@ -79,3 +79,14 @@ def export_checkpoint(cfg: TaskCfg, checkpoint: Path, info: dict, out: Path) -> 
   env = ManagerBasedRlEnv(cfg)
   _, runner = load_runner(env, cfg, checkpoint, info)
   return export_policy_onnx(env, cfg.task_name, runner.alg.get_policy(), out)
+
+
+def export_trajectory(cfg: TaskCfg, checkpoint: Path, info: dict, steps: int, out: Path):
+  """Record world 0's joint targets and positions over `steps` control steps into `out` (.npz or .csv)."""
+  from coordex.train.trajectory import record_trajectory, save_trajectory
+
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  traj = record_trajectory(env, policy, vec_env, steps)
+  save_trajectory(traj, out)
+  return traj
