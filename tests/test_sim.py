@@ -167,3 +167,13 @@ def test_contacts_view_reports_the_pairs_of_each_world():
   pair = {scene.ground_geom_id, int(scene["box"].geom_ids[0])}
   assert all(set(g) == pair for g in contacts.geom.tolist())
   assert torch.all(contacts.normal[:, 2] > 0.99)  # ground normal points up
+
+
+def test_warp_starts_without_a_cuda_driver_warning_on_stderr():
+  import subprocess
+  import sys
+
+  done = subprocess.run([sys.executable, "-c", "import coordex.sim.simulation as s; import warp; print(warp.is_cpu_available())"],
+                        capture_output=True, text=True, check=True)
+  assert done.stdout.strip() == "True"
+  assert "CUDA warning" not in done.stderr and "Could not find or load" not in done.stderr

@@ -8,6 +8,9 @@ Warp's buffers, so writing `sim.ctrl[:] = ...` is what the next physics step rea
 from __future__ import annotations
 
 import contextlib
+import ctypes.util
+import os
+import sys
 from dataclasses import dataclass
 
 import mujoco
@@ -21,6 +24,27 @@ from coordex.sim.sim_cfg import SimCfg
 # Kernel-cache chatter (one line per module load) drowns the training log.
 wp.config.quiet = True
 wp.config.log_level = wp.LOG_WARNING
+
+
+def _init_warp() -> None:
+  """Initialize Warp. On a machine without the CUDA driver, Warp's native init writes a warning to
+  stderr that nothing can turn off; there the CLI says itself that it runs on the cpu, so that one
+  line is kept out of the output. Any exception still propagates."""
+  if ctypes.util.find_library("cuda") is not None:
+    wp.init()
+    return
+  sys.stderr.flush()
+  saved = os.dup(2)
+  try:
+    with open(os.devnull, "w") as null:
+      os.dup2(null.fileno(), 2)
+      wp.init()
+  finally:
+    os.dup2(saved, 2)
+    os.close(saved)
+
+
+_init_warp()
 
 # Contact and constraint buffer overflows drop physics: a world that hit one must be reset.
 # Solver-iteration limits (also flagged in d.overflow) only mean a less converged step.
