@@ -13,6 +13,7 @@ from coordex.cli import pipeline as pipeline_cli
 from coordex.train import pipeline as pl
 from coordex.train.pipeline import EvalStage, Pipeline, PipelineCfg, PipelineError, TrainStage, apply_stage_settings
 
+POLICIES = Path(__file__).resolve().parents[1] / "assets" / "policies"
 _FAST = ("scene.num_envs=2", "agent.num_steps_per_env=4", "agent.max_iterations=100000")
 
 
@@ -61,6 +62,31 @@ def test_a_stage_out_of_time_resumes_its_own_run_and_finished_stages_are_skipped
   more = _pipeline(apply_stage_settings(_cartpole(), [f"policy.agent.max_iterations={target + 1}"]), tmp_path)
   assert more.run() is True and more.records["policy"].iterations == target + 1
   assert more.records["policy"].artifact == run
+  evaluated = json.loads(Path(more.records["eval"].artifact).read_text())["checkpoint"]
+  assert evaluated.endswith(f"model_{target}.pt")  # the evaluation followed its input's new iterations
+
+  # Other settings: the stage trains again from scratch, in a run of its own, and the evaluation after it.
+  changed = apply_stage_settings(_cartpole(), ["policy.agent.max_iterations=2", "policy.agent.num_steps_per_env=8"])
+  rerun = _pipeline(changed, tmp_path)
+  assert rerun.run() is True
+  assert rerun.records["policy"].artifact != run and rerun.records["policy"].iterations == 2
+  assert json.loads(Path(rerun.records["eval"].artifact).read_text())["checkpoint"].startswith(
+    rerun.records["policy"].artifact)
+
+
+def test_a_stage_that_was_shipped_trains_in_the_pipeline_folder_not_in_assets(tmp_path):
+  cfg = PipelineCfg(stages=(TrainStage("policy", task="Cartpole", shipped="policies/g1_velocity"),))
+  state = {"task": "Cartpole", "stages": {"policy": {"state": "shipped", "artifact": str(POLICIES / "g1_velocity"),
+                                                     "minutes": 0.0, "iterations": None, "metric": ""}}}
+  tmp_path.mkdir(exist_ok=True)
+  (tmp_path / pl.STATE_FILE).write_text(json.dumps(state))
+  before = sorted(p.name for p in (POLICIES / "g1_velocity").iterdir())
+  apply_stage_settings(cfg, [f"policy.{o}" for o in ("scene.num_envs=2", "agent.num_steps_per_env=4",
+                                                     "agent.max_iterations=1")])
+  p = _pipeline(cfg, tmp_path)
+  assert p.run() is True
+  assert Path(p.records["policy"].artifact).is_relative_to(tmp_path)
+  assert sorted(q.name for q in (POLICIES / "g1_velocity").iterdir()) == before
 
 
 def test_bad_or_mismatched_artifacts_and_settings_are_refused_by_what_is_wrong(tmp_path):

@@ -48,6 +48,7 @@ def _write_frames(env, clip, frames: list[int]) -> None:
   everyone = torch.arange(env.num_envs)
   env.termination_manager.reset(everyone)
   env.reward_manager.reset(everyone)
+  env.metrics_manager.reset(everyone)
   robot, bottle = env.scene["robot"], env.scene["bottle"]
   for w, k in enumerate(frames):
     a, b = robot.root_qpos_adr, bottle.root_qpos_adr
@@ -91,7 +92,7 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   success = clip.meta["success_frame"]
   _write_frames(env, clip, [0, success])
   ended, rewards = _score(env)
-  assert ended["success"].tolist() == [False, True]
+  assert set(ended) == {"time_out", "fall", "dropped", "passed_without_grasp"}  # success does not end it
   assert not ended["fall"].any() and not ended["dropped"].any() and not ended["passed_without_grasp"].any()
   for name in ("hold_bottle", "bottle_lift", "fingertip_contact", "grasp_force", "success"):
     assert float(rewards[name][0]) == 0.0 and float(rewards[name][1]) > 0.0, name
@@ -99,6 +100,9 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   assert float(rewards["finger_opposition"][1]) > 0.0  # thumb and fingers on opposite sides of the bottle
   assert float(rewards["forward_target"][1]) > float(rewards["forward_target"][0])
   assert float(rewards["table_contact"].abs().sum()) == 0.0
+  env.metrics_manager.compute()
+  assert env.metrics_manager.sums["success"].tolist() == [0.0, 1.0]  # succeeded, never fell
+  assert env.metrics_manager.sums["grasp"].tolist() == [0.0, 1.0]
 
   # Lift gating: the same lifted bottle with the fingertip sensors silenced is not grasped, so neither
   # the lift nor the hold counts, though the bottle is still in the air.
@@ -108,7 +112,7 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
     env.sim.sensordata[1, s.adr : s.adr + s.dim] = 0.0
   env.state_cache.clear()
   ended, rewards = _score(env)
-  assert not ended["success"][1] and lifted > 0.0
+  assert float(rewards["success"][1]) == 0.0 and lifted > 0.0
   assert float(rewards["bottle_lift"][1]) == 0.0 and float(rewards["hold_bottle"][1]) == 0.0
   assert float(rewards["hand_bottle_distance"][1]) < 0.5 * 50.0 * env.step_dt  # the grasp half is gone
 
@@ -187,9 +191,9 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
   cfg = apply_overrides(make_task_cfg("WalkGrab"), overrides)
   result = evaluate(cfg, checkpoint, info, episodes=4)
   assert result.episodes >= 4
-  assert set(result.terminations) == {"time_out", "success", "fall", "dropped", "passed_without_grasp"}
-  assert {"reach", "grasp", "stop", "action_rate", "max_root_x"} <= set(result.metrics)
-  assert 0.0 <= result.success_rate <= 1.0 and result.failure_rate + result.success_rate <= 1.0
+  assert set(result.terminations) == {"time_out", "fall", "dropped", "passed_without_grasp"}
+  assert {"success", "reach", "grasp", "stop", "action_rate", "max_root_x"} <= set(result.metrics)
+  assert result.success_rate == result.metrics["success"] == 0.0  # 0.5 s from the start: nowhere near x = 2 m
   assert -1.0 <= result.metrics["max_root_x"] <= -0.6  # 0.5 s from a start in [-1.0, -0.7] m
   profile = result.profiles["velocity"]
   assert len(profile["centers"]) == 70 and sum(profile["count"]) + profile["outside"] > 0

@@ -46,7 +46,8 @@ def main(argv: list[str] | None = None) -> None:
 
   with user_errors():
     result = evaluate(cfg, checkpoint, info, episodes=positive_int("episodes", opts["episodes"]))
-  print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  success rate {result.success_rate:.3f}  "
+  success = "n/a" if result.success_rate is None else f"{result.success_rate:.3f}"
+  print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  success rate {success}  "
         f"mean return {result.mean_return:.3f}  mean length {result.mean_length_s:.2f} s")
   for key, value in result.terminations.items():
     print(f"  ended by {key:<31} {value:.4f}")

@@ -49,6 +49,7 @@ def main(argv: list[str] | None = None) -> None:
   if device is not None and device != "cpu" and not device.startswith("cuda"):
     raise SystemExit(f"error: device={device!r}: expected cpu, cuda or cuda:N")
   pipeline = None
+  root = Path(opts["root"] or f"pipelines/{task}")
   try:
     cfg = make_pipeline(task)
     if opts["preset"]:
@@ -58,7 +59,6 @@ def main(argv: list[str] | None = None) -> None:
       apply_stage_settings(cfg, preset)
     apply_stage_settings(cfg, settings)
     shipped = _shipped(opts["shipped"], cfg)
-    root = Path(opts["root"] or f"pipelines/{task}")
     pipeline = Pipeline(cfg, root, task, _task_cfg_factory(device), shipped=shipped, device=device)
     with user_errors():
       finished = pipeline.run(max_minutes=max_minutes)

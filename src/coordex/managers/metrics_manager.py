@@ -9,7 +9,7 @@ import torch
 
 from coordex.managers.term import ResolvedTerm, TermCfg, iter_terms
 
-REDUCTIONS = ("mean", "max")
+REDUCTIONS = ("mean", "max", "last")
 
 
 @dataclass
@@ -17,7 +17,8 @@ class MetricTermCfg(TermCfg):
   """One metric; its function returns a (num_envs,) tensor each step."""
 
   reduce: str = "mean"
-  """Per episode: "mean" over its steps, or "max" (with a 0/1 indicator: whether it ever happened)."""
+  """Per episode: "mean" over its steps, "max" (with a 0/1 indicator: whether it ever happened), or
+  "last" (its value on the episode's last step, e.g. an outcome a class term tracks)."""
 
   def __post_init__(self) -> None:
     if self.reduce not in REDUCTIONS:
@@ -41,12 +42,14 @@ class MetricsManager:
       acc = self.sums[t.name]
       if t.cfg.reduce == "max":
         acc.copy_(torch.maximum(acc, value) if valid is None else torch.where(valid, torch.maximum(acc, value), acc))
+      elif t.cfg.reduce == "last":
+        acc.copy_(value if valid is None else torch.where(valid, value, acc))
       else:
         acc += value if valid is None else torch.where(valid, value, torch.zeros_like(value))
 
   @staticmethod
   def _start(t: ResolvedTerm) -> float:
-    return -torch.inf if t.cfg.reduce == "max" else 0.0
+    return -torch.inf if t.cfg.reduce == "max" else 0.0  # "last": overwritten on the first counted step
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     """Log each metric's mean over the ending episodes (an episode of no counted step reads 0)."""
@@ -54,7 +57,7 @@ class MetricsManager:
     log = {}
     for t in self.terms:
       acc = self.sums[t.name][env_ids]
-      value = acc if t.cfg.reduce == "max" else acc / steps.clamp(min=1)
+      value = acc / steps.clamp(min=1) if t.cfg.reduce == "mean" else acc
       log[f"Metrics/{t.name}"] = torch.where(steps > 0, value, torch.zeros_like(value)).mean()
     for t in self.terms:
       self.sums[t.name].index_fill_(0, env_ids, self._start(t))

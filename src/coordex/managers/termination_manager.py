@@ -44,6 +44,7 @@ class TerminationManager:
     self.terminated.zero_()
     self.time_outs.zero_()
     self.successes.zero_()
+    failed = torch.zeros_like(self.terminated)
     for t in self.terms:
       value = t(self._env)
       if value.shape != self.terminated.shape or value.dtype != torch.bool:
@@ -58,7 +59,10 @@ class TerminationManager:
         self.terminated |= value
         if t.cfg.success:
           self.successes |= value
-    # An episode that fails or succeeds on its last step is not a truncation.
+        else:
+          failed |= value
+    # A step that both fails and succeeds is a failure; one that ends either way is not a truncation.
+    self.successes &= ~failed
     self.time_outs &= ~self.terminated
     return self.terminated | self.time_outs
 

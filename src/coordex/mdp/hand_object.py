@@ -101,8 +101,10 @@ def finger_opposition(env: Any, hand: HandObjectCfg) -> torch.Tensor:
   """theta / pi, theta the angle at the object's vertical axis between the thumb tip and the mean of the
   other fingertips (pi: thumb and fingers on opposite sides), counted while the fingertips are within
   the grasp distance of the object (elsewhere the angle says nothing about a grasp)."""
-  tips = _tip_pos(env, hand)[..., :2] - state.root_pos_w(env, hand.object)[:, None, :2]
-  thumb, others = tips[:, 0], tips[:, 1:].mean(dim=1)
+  sites = env.scene[hand.entity].site_index
+  axis = state.root_pos_w(env, hand.object)[:, :2]
+  thumb = env.sim.site_xpos[:, sites(hand.tip_sites[:1])][:, 0, :2] - axis
+  others = env.sim.site_xpos[:, sites(hand.tip_sites[1:])][..., :2].mean(dim=1) - axis
   cos = (thumb * others).sum(dim=1) / (torch.linalg.norm(thumb, dim=1) * torch.linalg.norm(others, dim=1) + 1e-6)
   theta = torch.acos(cos.clamp(-1.0, 1.0))
   return theta / math.pi * (tip_distance(env, hand) < hand.grasp_distance).float()
@@ -141,6 +143,10 @@ class JointPose:
     names = tuple(p["joint_names"])
     if len(p["targets"]) != len(names):
       raise ValueError(f"JointPose: {len(p['targets'])} targets for {len(names)} joints {names}")
+    _, resolved = env.scene[p["entity"]].find_joints(names)
+    if list(resolved) != list(names):
+      raise ValueError(f"JointPose: joints {names} resolve to {resolved}; list them in the model's order so the "
+                       "targets line up")
     weights = p.get("weights") or [1.0 / len(names)] * len(names)
     self._target = torch.tensor(p["targets"], device=env.device)
     self._weight = torch.tensor(weights, device=env.device)
@@ -271,6 +277,11 @@ class PassedWithoutGrasp(EverGrasped):
 def palm_reached(env: Any, hand: HandObjectCfg, distance: float = 0.10) -> torch.Tensor:
   """1 while the palm is within `distance` of the object (reduce="max": whether it ever reached)."""
   return (palm_distance(env, hand) < distance).float()
+
+
+def lifted_grasp_indicator(env: Any, hand: HandObjectCfg, min_lift: float = 0.02) -> torch.Tensor:
+  """1 while the object is grasped and more than `min_lift` above its rest height."""
+  return lifted_grasp(env, hand, min_lift).float()
 
 
 def object_lifted(env: Any, hand: HandObjectCfg, height: float = 0.02) -> torch.Tensor:

@@ -26,8 +26,9 @@ class EvalResult:
   """Episodes that ended (failure or time-out)."""
   failure_rate: float
   """Fraction of episodes ended by a failure termination (falls), not by the time limit or a success."""
-  success_rate: float
-  """Fraction of episodes ended by a success termination (0 for tasks without one)."""
+  success_rate: float | None
+  """Fraction of successful episodes: ended by a success termination, or, for a task without one, the
+  mean of its per-episode `success` metric; None when the task defines neither."""
   mean_return: float
   mean_length_s: float
   metrics: dict[str, float] = field(default_factory=dict)
@@ -88,10 +89,14 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   n = len(returns)
   if n == 0:
     raise RuntimeError(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
+  metrics = {k.removeprefix("Metrics/"): total / n for k, total in weighted.items() if k.startswith("Metrics/")}
+  if any(t.cfg.success for t in env.termination_manager.terms):
+    success_rate = successes / n
+  else:
+    success_rate = metrics.get("success")
   return EvalResult(
-    episodes=n, failure_rate=failures / n, success_rate=successes / n, mean_return=sum(returns) / n,
-    mean_length_s=sum(lengths) / n,
-    metrics={k.removeprefix("Metrics/"): total / n for k, total in weighted.items() if k.startswith("Metrics/")},
+    episodes=n, failure_rate=failures / n, success_rate=success_rate, mean_return=sum(returns) / n,
+    mean_length_s=sum(lengths) / n, metrics=metrics,
     terminations={k.removeprefix("Episode_Termination/"): total / n for k, total in weighted.items()
                   if k.startswith("Episode_Termination/")},
     profiles=profiles.results(),

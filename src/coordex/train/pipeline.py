@@ -17,6 +17,7 @@ motion library), `TrainStage` (any coordex-train task: PPO or distillation) and 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import re
 import shutil
@@ -159,6 +160,9 @@ class StageRecord:
   """Wall minutes this stage has run, over all invocations."""
   iterations: int | None = None
   metric: str = ""
+  signature: str = ""
+  """Hash of the stage's settings (its iteration target aside) and of its inputs' artifacts and
+  iterations when it last ran: a stage whose signature changed runs again, and so do those after it."""
 
 
 class Pipeline:
@@ -225,9 +229,16 @@ class Pipeline:
       if stage.name in self.shipped:
         path = resolve_asset_path(stage.shipped)
         self._validate(stage, path, shipped=True)
-        rec.state, rec.artifact = "shipped", str(path)
+        self.records[stage.name] = StageRecord(state="shipped", artifact=str(path))
         self._save()
         continue
+      signature = self._signature(stage)
+      fresh = rec.state == "shipped" or (rec.signature and rec.signature != signature)
+      if fresh:  # it stood in for a shipped artifact, or its settings or inputs changed: it runs again
+        if rec.state != "pending":
+          log(f"stage {stage.name!r}: {'no longer shipped' if rec.state == 'shipped' else 'settings or inputs changed'}"
+              "; it runs again")
+        rec = self.records[stage.name] = StageRecord()
       if rec.state == "done" and rec.artifact:
         self._validate(stage, Path(rec.artifact))
         if not (isinstance(stage, TrainStage) and rec.iterations is not None
@@ -239,8 +250,9 @@ class Pipeline:
         return False
       log(f"== stage {stage.name} ({type(stage).__name__})")
       start, finished = time.time(), False
+      rec.signature = signature
       try:
-        finished = self._run_stage(stage, rec, left)
+        finished = self._run_stage(stage, rec, left, fresh=bool(fresh))
       finally:  # an interrupted stage keeps its minutes; its run folder is found again next time
         rec.minutes += (time.time() - start) / 60.0
         rec.state = "done" if finished else "running"
@@ -250,13 +262,30 @@ class Pipeline:
         return False
     return True
 
-  def _run_stage(self, stage: Stage, rec: StageRecord, minutes: float | None) -> bool:
+  def _signature(self, stage: Stage) -> str:
+    settings: dict[str, Any] = {"kind": type(stage).__name__}
+    inputs: dict[str, Any] = {}
+    for f in dataclasses.fields(stage):
+      if f.name in ("name", "shipped", "build"):
+        continue
+      value = getattr(stage, f.name)
+      if f.name == "overrides":
+        value = [o for o in value if not o.startswith("agent.max_iterations=")]
+      settings[f.name] = value
+      for text in (value if isinstance(value, (list, tuple)) else [value]):
+        for ref in _REF.findall(text) if isinstance(text, str) else ():
+          upstream = self.records.get(ref)
+          inputs[ref] = None if upstream is None else (upstream.artifact, upstream.iterations)
+    text = json.dumps({"settings": settings, "inputs": inputs}, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+  def _run_stage(self, stage: Stage, rec: StageRecord, minutes: float | None, fresh: bool = False) -> bool:
     if isinstance(stage, DemosStage):
       return self._demos(stage, rec)
     if isinstance(stage, HandLibraryStage):
       return self._hand_library(stage, rec)
     if isinstance(stage, TrainStage):
-      return self._train(stage, rec, minutes)
+      return self._train(stage, rec, minutes, fresh)
     if isinstance(stage, EvalStage):
       return self._eval(stage, rec)
     raise PipelineError(f"stage {stage.name!r}: unknown kind {type(stage).__name__}")
@@ -291,12 +320,16 @@ class Pipeline:
     rec.artifact, rec.metric = str(out), f"{summary['clips']} clips, {summary['seconds']:.0f} s"
     return True
 
-  def _train(self, stage: TrainStage, rec: StageRecord, minutes: float | None) -> bool:
+  def _train(self, stage: TrainStage, rec: StageRecord, minutes: float | None, fresh: bool = False) -> bool:
     from coordex.train.runner import train
 
     overrides = [self.resolve(o, stage.name) for o in stage.overrides]
     cfg = self._make_task_cfg(stage.task, overrides)
-    resume = Path(rec.artifact) if rec.artifact and Path(rec.artifact).is_dir() else self._existing_run(stage)
+    resume = None
+    if rec.artifact and self._inside(Path(rec.artifact)):
+      resume = Path(rec.artifact)
+    elif not fresh:
+      resume = self._existing_run(stage)
     if resume is not None:
       self._validate(stage, resume)
       rec.artifact, rec.iterations = str(resume), _iterations(resume)
@@ -308,6 +341,10 @@ class Pipeline:
     rec.iterations = _iterations(run)
     rec.metric = _train_metric(run)
     return rec.iterations >= cfg.agent.max_iterations
+
+  def _inside(self, path: Path) -> bool:
+    """Whether `path` lies in this pipeline's folder (a shipped artifact under assets/ never trains on)."""
+    return path.is_dir() and path.resolve().is_relative_to(self.root.resolve())
 
   def _max_iterations(self, stage: TrainStage) -> int:
     return self._make_task_cfg(stage.task, [self.resolve(o, stage.name) for o in stage.overrides]).agent.max_iterations
@@ -331,7 +368,8 @@ class Pipeline:
     out.mkdir(parents=True, exist_ok=True)
     (out / "eval.json").write_text(json.dumps({"checkpoint": str(checkpoint), **result.to_dict()}, indent=2))
     rec.artifact = str(out / "eval.json")
-    rec.metric = f"success {result.success_rate:.3f}, failure {result.failure_rate:.3f}, {result.episodes} episodes"
+    success = "n/a" if result.success_rate is None else f"{result.success_rate:.3f}"
+    rec.metric = f"success {success}, failure {result.failure_rate:.3f}, {result.episodes} episodes"
     return True
 
   # validation ------------------------------------------------------------------------------------------------

@@ -37,15 +37,16 @@ class JointTrajectory:
   substeps: int
   """Physics steps per control step."""
   kp: np.ndarray
-  """(J,) position gain of each joint's actuator [N m / rad]."""
+  """(J,) nominal position gain of each joint's actuator [N m / rad] (what the hardware is given; a
+  randomized simulation ran with its world's own, which `native_model` reproduces)."""
   kd: np.ndarray
-  """(J,) damping gain [N m s / rad]."""
+  """(J,) nominal damping gain [N m s / rad]."""
   default_joint_pos: np.ndarray
   """(J,) the default pose the policy's targets are offsets from [rad]."""
   time: np.ndarray
   """(T,) seconds since the first row's target was sent."""
   target: np.ndarray
-  """(T, J) joint-position targets sent at each step [rad]."""
+  """(T, J) joint-position targets sent at each step [rad], inside the actuators' control ranges."""
   measured: np.ndarray
   """(T, J) joint positions after that step's physics [rad]."""
   initial_qpos: np.ndarray | None = None
@@ -73,10 +74,12 @@ def record_trajectory(env, policy, vec_env, steps: int, world: int = 0, entity: 
   qpos_cols = ent.joint_qpos_adr[joints]
   mjm = env.scene.mj_model
   acts = actuators.cpu().numpy()
-  gain = env.sim.model_field("actuator_gainprm") if "actuator_gainprm" in env.sim.per_world_fields else None
-  bias = env.sim.model_field("actuator_biasprm") if "actuator_biasprm" in env.sim.per_world_fields else None
-  kp = (gain[world, acts, 0].cpu().numpy() if gain is not None else mjm.actuator_gainprm[acts, 0]).astype(np.float64)
-  kd = -(bias[world, acts, 2].cpu().numpy() if bias is not None else mjm.actuator_biasprm[acts, 2]).astype(np.float64)
+  kp = mjm.actuator_gainprm[acts, 0].astype(np.float64)
+  kd = -mjm.actuator_biasprm[acts, 2].astype(np.float64)
+  # MuJoCo clamps a limited actuator's control to its range: export what the actuator acted on.
+  limited = mjm.actuator_ctrllimited[acts].astype(bool)
+  low = np.where(limited, mjm.actuator_ctrlrange[acts, 0], -np.inf)
+  high = np.where(limited, mjm.actuator_ctrlrange[acts, 1], np.inf)
   default = ent.default_joint_pos[world, joints].cpu().numpy().astype(np.float64)
   initial_qpos = env.sim.qpos[world].cpu().numpy().astype(np.float64)
   initial_qvel = env.sim.qvel[world].cpu().numpy().astype(np.float64)
@@ -87,7 +90,7 @@ def record_trajectory(env, policy, vec_env, steps: int, world: int = 0, entity: 
       obs, _, dones, _ = vec_env.step(policy(obs))
       if bool(dones[world]):
         break  # the world was reset: what follows is another episode
-      targets.append(env.sim.ctrl[world, actuators].cpu().numpy())
+      targets.append(np.clip(env.sim.ctrl[world, actuators].cpu().numpy(), low, high))
       measured.append(env.sim.qpos[world, qpos_cols].cpu().numpy())
   if not targets:
     raise RuntimeError(f"world {world}'s episode ended on the first step; nothing to export")
@@ -154,14 +157,14 @@ def native_model(env, world: int = 0) -> mujoco.MjModel:
   return mjm
 
 
-def replay_open_loop(traj: JointTrajectory, mjm: mujoco.MjModel, joint_names: list[str] | None = None) -> np.ndarray:
+def replay_open_loop(traj: JointTrajectory, mjm: mujoco.MjModel) -> np.ndarray:
   """(T, J) joint positions when native MuJoCo starts from the recorded state and receives the recorded
   targets open loop, `substeps` physics steps per row."""
   if traj.initial_qpos is None:
     raise ValueError("this trajectory has no initial state (a .csv export); replay a .npz export")
   data = mujoco.MjData(mjm)
   data.qpos[:], data.qvel[:] = traj.initial_qpos, traj.initial_qvel
-  names = joint_names or traj.joint_names
+  names = traj.joint_names
   act = []
   for name in names:
     a = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_ACTUATOR, f"robot/{name}")

@@ -39,11 +39,36 @@ def walkgrab_success(env: Any, hand: HandObjectCfg, x: float = 2.0, min_lift: fl
   return past & hand_object.lifted_grasp(env, hand, min_lift)
 
 
+def success_reward(env: Any, hand: HandObjectCfg, x: float = 2.0, min_lift: float = 0.02) -> torch.Tensor:
+  """1 on every step the success condition holds (the episode goes on: carrying on is rewarded)."""
+  return walkgrab_success(env, hand, x, min_lift).float()
+
+
+class SucceededBalanced:
+  """The paper's success per episode (reduce="last"): the success condition held at some step, and the
+  robot did not fall (the fall termination named `fall` never fired). Params: hand, x, min_lift."""
+
+  def __init__(self, env: Any, cfg: Any):
+    self._succeeded = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+    self._fell = torch.zeros_like(self._succeeded)
+
+  def __call__(self, env: Any, hand: HandObjectCfg, x: float = 2.0, min_lift: float = 0.02) -> torch.Tensor:
+    self._succeeded |= walkgrab_success(env, hand, x, min_lift)
+    self._fell |= env.termination_manager.term_values["fall"]
+    return (self._succeeded & ~self._fell).float()
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self._succeeded.index_fill_(0, env_ids, False)
+    self._fell.index_fill_(0, env_ids, False)
+
+
 def stopped_near_object(env: Any, hand: HandObjectCfg, speed: float = 0.1, distance: float = 0.5) -> torch.Tensor:
   """1 while the robot's forward speed (base frame) is below `speed` with its root within `distance` of the
-  object along x (the paper's Stop, with reduce="max")."""
+  object along x and the object not grasped: stopping to grasp (the paper's Stop, with reduce="max"), not
+  slowing down while carrying it."""
   near = torch.abs(state.root_pos_w(env, hand.entity)[:, 0] - state.root_pos_w(env, hand.object)[:, 0]) < distance
-  return (near & (state.root_lin_vel_b(env, hand.entity)[:, 0] < speed)).float()
+  slow = state.root_lin_vel_b(env, hand.entity)[:, 0] < speed
+  return (near & slow & ~hand_object.grasped(env, hand)).float()
 
 
 def root_x(env: Any, entity: str = "robot") -> torch.Tensor:

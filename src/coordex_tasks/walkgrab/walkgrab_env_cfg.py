@@ -31,7 +31,11 @@ Where the paper is cut off or silent, the choices are:
   the table, each counting once above 5 N;
 - drop: the bottle's centre below 0.5 m (off the table) or its axis tilted past 1 rad; fall: the
   torso tilted past 1 rad or the pelvis below 0.45 m; passed without grasp: the pelvis 0.25 m past the
-  bottle without a grasp this episode. Success, fall, drop and passed-without-grasp end the episode.
+  bottle without a grasp this episode. Fall, drop and passed-without-grasp end the episode;
+- success does not end it: its bonus is paid on every step the condition holds. Rewards are x dt, so
+  a one-off bonus (500 / 60) would be worth less than carrying on holding the bottle, and a policy
+  would learn to stop short of x = 2 m. The evaluation's success (metric `success`) is the paper's: the
+  condition held at some step and the robot never fell.
 Placement: the table is fixed; the robot's start (x in [-1.0, -0.7] m, y +-5 cm, yaw +-0.05 rad) and the
 bottle's spot on the table (x +-8 cm, y -3..0 cm, any yaw) are drawn per episode, as in the demonstrations.
 
@@ -225,7 +229,8 @@ class WalkGrabRewards:
   upright: RewardTermCfg = term(RewardTermCfg, func=walkgrab.upright, weight=5.0, params={"std": 0.2})
   y_below_zero: RewardTermCfg = term(RewardTermCfg, func=walkgrab.root_y_below_zero, weight=-10.0)
   # termination / generic
-  success: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=500.0, params={"name": "success"})
+  success: RewardTermCfg = term(RewardTermCfg, func=walkgrab.success_reward, weight=500.0,
+                                params={**_HAND, "x": SUCCESS_X, "min_lift": SUCCESS_LIFT})
   action_rate: RewardTermCfg = term(RewardTermCfg, func=mdp.action_rate_l2, weight=-0.01)
   table_contact: RewardTermCfg = term(RewardTermCfg, func=mdp.contact_count, weight=-20.0,
                                       params={"sensors": TABLE_CONTACT_SENSORS, "force": 5.0})
@@ -240,8 +245,6 @@ class WalkGrabRewards:
 @dataclass
 class WalkGrabTerminations:
   time_out: TerminationTermCfg = term(TerminationTermCfg, func=mdp.time_out, time_out=True)
-  success: TerminationTermCfg = term(TerminationTermCfg, func=walkgrab.walkgrab_success, success=True,
-                                     params={**_HAND, "x": SUCCESS_X, "min_lift": SUCCESS_LIFT})
   fall: TerminationTermCfg = term(TerminationTermCfg, func=mdp.fell, params={"limit_angle": 1.0, "minimum_height": 0.45})
   dropped: TerminationTermCfg = term(TerminationTermCfg, func=ho.object_dropped,
                                      params={**_HAND, "min_height": 0.5, "max_tilt": 1.0})
@@ -262,9 +265,12 @@ class WalkGrabEvents:
 class WalkGrabMetrics:
   """Per episode; "max" metrics say whether it ever happened (the paper's Reach, Grasp, Stop)."""
 
+  success: MetricTermCfg = term(MetricTermCfg, func=walkgrab.SucceededBalanced, reduce="last",
+                                params={**_HAND, "x": SUCCESS_X, "min_lift": SUCCESS_LIFT})
+  """The success condition held at some step and the robot never fell (the paper's success)."""
   reach: MetricTermCfg = term(MetricTermCfg, func=ho.palm_reached, reduce="max", params={**_HAND, "distance": 0.10})
-  grasp: MetricTermCfg = term(MetricTermCfg, func=ho.object_lifted, reduce="max",
-                              params={**_HAND, "height": SUCCESS_LIFT})
+  grasp: MetricTermCfg = term(MetricTermCfg, func=ho.lifted_grasp_indicator, reduce="max",
+                              params={**_HAND, "min_lift": SUCCESS_LIFT})
   stop: MetricTermCfg = term(MetricTermCfg, func=walkgrab.stopped_near_object, reduce="max",
                              params={**_HAND, "speed": 0.1, "distance": 0.5})
   action_rate: MetricTermCfg = term(MetricTermCfg, func=JointTargetRate, params={"term": "body"})
