@@ -118,8 +118,9 @@ def walkgrab_task_scene() -> SceneCfg:
 
 @dataclass
 class WalkGrabActions:
-  body: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/body_walkgrab", obs_group="body_prior")
-  hand: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/hand_wuji", obs_group="hand_prior", ema=0.4)
+  body: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/body_walkgrab/prior", obs_group="body_prior")
+  hand: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/hand_wuji/prior", obs_group="hand_prior",
+                                    ema=0.4)
 
 
 # -- observations --------------------------------------------------------------------------------------------
