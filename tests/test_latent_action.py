@@ -116,9 +116,10 @@ def test_the_prior_mean_rollout_evaluates_with_zero_actions(prior_dir, capsys):
   out = capsys.readouterr().out
   # "<n> episodes  failure rate <f>  success rate <s>  mean return <r>  mean length <l> s"
   summary = next(line for line in out.splitlines() if "failure rate" in line)
-  found = re.match(r"(\d+) episodes  failure rate ([\d.]+)  success rate ([\d.]+)  .*mean length ([\d.]+) s", summary)
-  episodes, failure, success, length = int(found[1]), float(found[2]), float(found[3]), float(found[4])
-  assert episodes >= 2 and 0.0 <= failure <= 1.0 and success == 0.0 and 0.0 < length <= 0.5, summary
+  found = re.match(r"(\d+) episodes  failure rate ([\d.]+)  success rate (\S+)  .*mean length ([\d.]+) s", summary)
+  episodes, failure, success, length = int(found[1]), float(found[2]), found[3], float(found[4])
+  assert episodes >= 2 and 0.0 <= failure <= 1.0 and 0.0 < length <= 0.5, summary
+  assert success == "n/a"  # the rollout defines no success
 
 
 def test_a_rollout_without_a_prior_stops_before_the_env_is_built():
