@@ -200,3 +200,15 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
   assert sum(profile["count"][:2]) > 0  # 2.7-3.0 m behind the bottle at the start
   plot_profile(profile, str(tmp_path / "velocity.png"))
   assert (tmp_path / "velocity.png").stat().st_size > 1000
+
+
+def test_the_shipped_priors_drive_walkgrab_as_configured():
+  """WalkGrab's defaults load from a fresh checkout: the shipped priors fit its observation groups."""
+  env = ManagerBasedRlEnv(apply_overrides(make_task_cfg("WalkGrab"), ["scene.num_envs=2", "device=cpu"]))
+  obs, _ = env.reset()
+  for _ in range(3):
+    obs, *_ = env.step(torch.zeros(2, 28))
+  assert all(torch.isfinite(v).all() for v in obs.values())
+  body, hand = env.action_manager.terms["body"].prior.spec, env.action_manager.terms["hand"].prior.spec
+  assert body.source["teacher"] == "policies/body_tracking_walkgrab" and len(body.joint_names) == 29
+  assert hand.source["teacher"] == "policies/hand_tracking_wuji" and len(hand.joint_names) == 20
