@@ -64,6 +64,19 @@ def load_run_task(option: str, value: str, task: str | None, overrides: list[str
   return checkpoint, info, info["task"], info["overrides"] + overrides
 
 
+def minutes_arg(text: str | None) -> float | None:
+  """max_minutes=: None, or a positive number of minutes (else a one-line error)."""
+  if text is None:
+    return None
+  try:
+    minutes = float(text)
+  except ValueError:
+    raise SystemExit(f"error: max_minutes={text!r}: expected a number of minutes") from None
+  if minutes <= 0:
+    raise SystemExit(f"error: max_minutes={text!r}: must be positive")
+  return minutes
+
+
 def flag(options: dict[str, str | None], name: str) -> bool:
   """A true/false CLI option; anything else is an error, not a silent false."""
   value = parse_value(options[name] or "")

@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, split_args, user_errors
+from coordex.cli.args import build_task_cfg, minutes_arg, split_args, user_errors
 
 USAGE = __doc__
 
@@ -37,14 +37,7 @@ def main(argv: list[str] | None = None) -> None:
   task = opts["task"]
   if not task:
     raise SystemExit(f"error: give task=NAME; pipelines: {', '.join(list_pipelines())}")
-  max_minutes = None
-  if opts["max_minutes"] is not None:
-    try:
-      max_minutes = float(opts["max_minutes"])
-    except ValueError:
-      max_minutes = -1.0
-    if not max_minutes > 0:
-      raise SystemExit(f"error: max_minutes={opts['max_minutes']!r}: give a positive number of minutes")
+  max_minutes = minutes_arg(opts["max_minutes"])
   device = opts["device"]
   if device is not None and device != "cpu" and not device.startswith("cuda"):
     raise SystemExit(f"error: device={device!r}: expected cpu, cuda or cuda:N")

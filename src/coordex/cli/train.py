@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, load_run, load_run_task, split_args, user_errors
+from coordex.cli.args import build_task_cfg, flag, load_run, load_run_task, minutes_arg, split_args, user_errors
 from coordex.envs.registry import list_tasks
 from coordex.train.checkpoint import require_training_state
 
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> None:
     with user_errors():
       train(
         cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"),
-        max_minutes=_minutes(opts["max_minutes"]), init=init,
+        max_minutes=minutes_arg(opts["max_minutes"]), init=init,
       )
   except IncompatibleInit as err:
     raise SystemExit(f"error: {err}") from None
@@ -82,18 +82,6 @@ def _show_config(argv: list[str]) -> None:
       node = getattr(node, part)
     if not dataclasses.is_dataclass(node):
       print(f"{key}={to_jsonable(node)}")
-
-
-def _minutes(text: str | None) -> float | None:
-  if text is None:
-    return None
-  try:
-    minutes = float(text)
-  except ValueError:
-    raise SystemExit(f"error: max_minutes={text!r}: expected a number of minutes") from None
-  if minutes <= 0:
-    raise SystemExit(f"error: max_minutes={text!r}: must be positive")
-  return minutes
 
 
 if __name__ == "__main__":

@@ -283,7 +283,3 @@ def lifted_grasp_indicator(env: Any, hand: HandObjectCfg, min_lift: float = 0.02
   """1 while the object is grasped and more than `min_lift` above its rest height."""
   return lifted_grasp(env, hand, min_lift).float()
 
-
-def object_lifted(env: Any, hand: HandObjectCfg, height: float = 0.02) -> torch.Tensor:
-  """1 while the object is more than `height` above its rest height."""
-  return (lift(env, hand) > height).float()

@@ -143,6 +143,6 @@ def time_out_flag(env: Any) -> torch.Tensor:
   return env.termination_manager.time_outs.float()
 
 
-def contact_count(env: Any, sensors: tuple[str, ...], force: float) -> torch.Tensor:
-  """How many of the contact sensors read more than `force` newtons."""
-  return torch.stack([state.contact_force(env, s) > force for s in sensors], dim=1).float().sum(dim=1)
+def undesired_contacts(env: Any, sensors: tuple[str, ...], threshold: float = 1.0) -> torch.Tensor:
+  """How many of the contact sensors feel more than `threshold` newtons."""
+  return torch.stack([state.contact_force(env, name) > threshold for name in sensors], dim=1).float().sum(dim=1)

@@ -15,6 +15,7 @@ from coordex.managers.action_manager import ActionTerm, ActionTermCfg
 from coordex.mdp.actions import ZeroWidthAction
 from coordex.mdp import state
 from coordex.mdp.motion_command import MotionCommand
+from coordex.mdp.rewards import undesired_contacts  # noqa: F401  (the tracking tasks' term)
 from coordex.utils.math import (
   gravity_z_in_frame,
   quat_angle,
@@ -119,11 +120,6 @@ def body_ang_vel_error_exp(env: Any, std: float, command: str = "motion",
   _, ang = body_velocity_w(env, command)
   error = torch.sum(torch.square(c.ref_body_ang_vel_w[:, cols] - ang[:, cols]), dim=-1).mean(dim=1)
   return torch.exp(-error / std**2)
-
-
-def undesired_contacts(env: Any, sensors: tuple[str, ...], threshold: float = 1.0) -> torch.Tensor:
-  """How many of the contact sensors feel more than `threshold` newtons."""
-  return torch.stack([state.contact_force(env, name) > threshold for name in sensors], dim=1).float().sum(dim=1)
 
 
 # -- terminations ----------------------------------------------------------------------------------

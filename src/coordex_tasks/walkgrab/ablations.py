@@ -23,15 +23,11 @@ from coordex import mdp
 from coordex.managers import ObsTermCfg
 from coordex.mdp.latent_action import LatentPriorActionCfg
 from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
-from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs
+from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
 from coordex_tasks.robots import G1_JOINT_NAMES, WUJI_JOINT_NAMES, g1_action_scale
 from coordex_tasks.walkgrab.walkgrab_env_cfg import (
   ACTOR_GROUPS,
   CriticObs,
-  HandObjectObs,
-  LastActionObs,
-  ObjectsObs,
-  TaskObs,
   WalkGrabActions,
   WalkGrabCfg,
   WalkGrabObservations,
@@ -84,13 +80,13 @@ class AllJointActions:
 
 
 @dataclass
-class AllJointObservations:
-  task: TaskObs = field(default_factory=TaskObs)
+class AllJointObservations(WalkGrabObservations):
+  """WalkGrab's groups with the joint-space actions in the histories and no prior means."""
+
   body_prior: JointBodyProprioObs = field(default_factory=JointBodyProprioObs)
   hand_prior: JointHandProprioObs = field(default_factory=JointHandProprioObs)
-  last_action: LastActionObs = field(default_factory=LastActionObs)
-  hand_object: HandObjectObs = field(default_factory=HandObjectObs)
-  objects: ObjectsObs = field(default_factory=ObjectsObs)
+  body_prior_mean: BodyPriorMeanObs | None = None
+  hand_prior_mean: HandPriorMeanObs | None = None
   critic: CriticObs = field(default_factory=lambda: _critic(joint_body=True, joint_hand=True))
 
 
@@ -119,14 +115,11 @@ class BodyPriorHandJointActions:
 
 
 @dataclass
-class BodyPriorHandJointObservations:
-  task: TaskObs = field(default_factory=TaskObs)
-  body_prior: BodyPriorInputObs = field(default_factory=BodyPriorInputObs)
+class BodyPriorHandJointObservations(WalkGrabObservations):
+  """WalkGrab's groups with the joint-space hand action in the hand group and no hand prior mean."""
+
   hand_prior: JointHandProprioObs = field(default_factory=JointHandProprioObs)
-  last_action: LastActionObs = field(default_factory=LastActionObs)
-  hand_object: HandObjectObs = field(default_factory=HandObjectObs)
-  objects: ObjectsObs = field(default_factory=ObjectsObs)
-  body_prior_mean: BodyPriorMeanObs = field(default_factory=BodyPriorMeanObs)
+  hand_prior_mean: HandPriorMeanObs | None = None
   critic: CriticObs = field(default_factory=lambda: _critic(joint_body=False, joint_hand=True))
 
 
@@ -157,7 +150,6 @@ def _monolithic_agent() -> PpoRunnerCfg:
 
 @dataclass
 class WalkGrabMonolithicCfg(WalkGrabCfg, task="WalkGrabMonolithic"):
-  observations: WalkGrabObservations = field(default_factory=WalkGrabObservations)
   agent: PpoRunnerCfg = field(default_factory=_monolithic_agent)
 
 

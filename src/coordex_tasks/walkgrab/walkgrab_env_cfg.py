@@ -233,8 +233,8 @@ class WalkGrabRewards:
   success: RewardTermCfg = term(RewardTermCfg, func=walkgrab.success_reward, weight=500.0,
                                 params={**_HAND, "x": SUCCESS_X, "min_lift": SUCCESS_LIFT})
   action_rate: RewardTermCfg = term(RewardTermCfg, func=mdp.action_rate_l2, weight=-0.01)
-  table_contact: RewardTermCfg = term(RewardTermCfg, func=mdp.contact_count, weight=-20.0,
-                                      params={"sensors": TABLE_CONTACT_SENSORS, "force": 5.0})
+  table_contact: RewardTermCfg = term(RewardTermCfg, func=mdp.undesired_contacts, weight=-20.0,
+                                      params={"sensors": TABLE_CONTACT_SENSORS, "threshold": 5.0})
   passed_without_grasp: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=-20.0,
                                              params={"name": "passed_without_grasp"})
   time_out: RewardTermCfg = term(RewardTermCfg, func=mdp.time_out_flag, weight=-20.0)
