@@ -342,22 +342,30 @@ def test_curriculum_and_metrics_logged_at_reset():
   assert torch.equal(env.metrics_manager.steps, torch.zeros(NUM_ENVS))
 
 
-def test_max_metrics_log_the_episode_maximum_even_when_negative():
+def test_max_and_min_metrics_log_the_episode_extremes_whatever_their_sign():
   def negative_step(env) -> torch.Tensor:
     return -10.0 + env.episode_length_buf.float()
+
+  def positive_countdown(env) -> torch.Tensor:
+    return 100.0 - env.episode_length_buf.float()
 
   @dataclass
   class Metrics:
     peak_step: MetricTermCfg = term(MetricTermCfg, func=step_value, reduce="max")
     peak_negative: MetricTermCfg = term(MetricTermCfg, func=negative_step, reduce="max")
+    lowest_negative: MetricTermCfg = term(MetricTermCfg, func=negative_step, reduce="min")
+    lowest_countdown: MetricTermCfg = term(MetricTermCfg, func=positive_countdown, reduce="min")
 
   env = ManagerBasedRlEnv(cartpole_cfg(metrics=Metrics(), terminations=TimeOutOnly(), episode_length_s=0.1))
   n = env.max_episode_length
   _, _, _, _, extras = run(env, n)
-  assert float(extras["log"]["Metrics/peak_step"]) == pytest.approx(n)
-  assert float(extras["log"]["Metrics/peak_negative"]) == pytest.approx(-10.0 + n)
-  with pytest.raises(ValueError, match="reduce='min'"):
-    MetricTermCfg(func=step_value, reduce="min")
+  log = extras["log"]
+  assert float(log["Metrics/peak_step"]) == pytest.approx(n)
+  assert float(log["Metrics/peak_negative"]) == pytest.approx(-10.0 + n)
+  assert float(log["Metrics/lowest_negative"]) == pytest.approx(-9.0)  # the first step counts 1
+  assert float(log["Metrics/lowest_countdown"]) == pytest.approx(100.0 - n)
+  with pytest.raises(ValueError, match="reduce='median'"):
+    MetricTermCfg(func=step_value, reduce="median")
 
 
 def test_a_profile_bins_samples_and_counts_those_outside_its_range():

@@ -9,7 +9,7 @@ import torch
 
 from coordex.managers.term import ResolvedTerm, TermCfg, iter_terms
 
-REDUCTIONS = ("mean", "max", "last")
+REDUCTIONS = ("mean", "max", "min", "last")
 
 
 @dataclass
@@ -17,8 +17,9 @@ class MetricTermCfg(TermCfg):
   """One metric; its function returns a (num_envs,) tensor each step."""
 
   reduce: str = "mean"
-  """Per episode: "mean" over its steps, "max" (with a 0/1 indicator: whether it ever happened), or
-  "last" (its value on the episode's last step, e.g. an outcome a class term tracks)."""
+  """Per episode: "mean" over its steps, "max" (with a 0/1 indicator: whether it ever happened), "min"
+  (e.g. the smallest heading error reached), or "last" (its value on the episode's last step, e.g. an
+  outcome a class term tracks)."""
 
   def __post_init__(self) -> None:
     if self.reduce not in REDUCTIONS:
@@ -30,7 +31,7 @@ class MetricsManager:
     self._env = env
     self.terms = [ResolvedTerm(n, t, env) for n, t in iter_terms(cfg, MetricTermCfg)]
     self.sums = {t.name: torch.full((env.num_envs,), self._start(t), device=env.device) for t in self.terms}
-    """Per world: the sum of the term's values this episode ("mean"), or their maximum ("max")."""
+    """Per world: the sum of the term's values this episode ("mean"), their maximum or minimum, or the last."""
     self.steps = torch.zeros(env.num_envs, device=env.device)
 
   def compute(self, valid: torch.Tensor | None = None) -> None:
@@ -42,6 +43,8 @@ class MetricsManager:
       acc = self.sums[t.name]
       if t.cfg.reduce == "max":
         acc.copy_(torch.maximum(acc, value) if valid is None else torch.where(valid, torch.maximum(acc, value), acc))
+      elif t.cfg.reduce == "min":
+        acc.copy_(torch.minimum(acc, value) if valid is None else torch.where(valid, torch.minimum(acc, value), acc))
       elif t.cfg.reduce == "last":
         acc.copy_(value if valid is None else torch.where(valid, value, acc))
       else:
@@ -49,7 +52,8 @@ class MetricsManager:
 
   @staticmethod
   def _start(t: ResolvedTerm) -> float:
-    return -torch.inf if t.cfg.reduce == "max" else 0.0  # "last": overwritten on the first counted step
+    # "last": overwritten on the first counted step
+    return {"max": -torch.inf, "min": torch.inf}.get(t.cfg.reduce, 0.0)
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     """Log each metric's mean over the ending episodes (an episode of no counted step reads 0)."""

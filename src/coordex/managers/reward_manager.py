@@ -9,6 +9,9 @@ import torch
 
 from coordex.managers.term import ResolvedTerm, TermCfg, iter_terms
 
+STAGE_COMMAND = "stage"
+"""The command whose `stage` (N,) gates the rewards declared with `stages`."""
+
 
 @dataclass
 class RewardTermCfg(TermCfg):
@@ -16,6 +19,10 @@ class RewardTermCfg(TermCfg):
 
   weight: float = 1.0
   """Multiplier; the term contributes weight * value * step_dt per step (0 disables it)."""
+  stages: tuple[int, ...] | None = None
+  """Count the term only while the task's stage is one of these, times that stage's weight (a staged task:
+  r = sum_i w_i 1[s = i] r_i). The stage is the command named `stage` (nodemo_rsi.StageCommandCfg); a
+  world past the last stage counts as in it. None: every step, unweighted."""
 
 
 class RewardManager:
@@ -32,6 +39,29 @@ class RewardManager:
     self.episode_sums = torch.zeros(env.num_envs, len(self.terms), device=env.device)
     self.weighted = torch.zeros_like(self.episode_sums)
     """This step's weight * value * dt per term, (num_envs, num_terms)."""
+    self._stage_command, self._stage_mask = self._resolve_stages(env)
+
+  def _resolve_stages(self, env: Any) -> tuple[Any, torch.Tensor | None]:
+    """The stage command and the (num_stages + 1, num_terms) multiplier of each term at each stage."""
+    staged = [t for t in self.terms if t.cfg.stages is not None]
+    if not staged:
+      return None, None
+    command = env.command_manager.terms.get(STAGE_COMMAND)
+    if command is None or not hasattr(command, "stage"):
+      raise ValueError(f"reward term {staged[0].name!r} has stages={staged[0].cfg.stages} but the task has no stage "
+                       f"command: declare commands.{STAGE_COMMAND} = StageCommandCfg(...)")
+    n = command.cfg.num_stages
+    weights = command.cfg.stage_weights
+    mask = torch.ones(n + 1, len(self.terms))
+    for i, t in enumerate(self.terms):
+      if t.cfg.stages is None:
+        continue
+      bad = [k for k in t.cfg.stages if not 0 <= k < n]
+      if bad:
+        raise ValueError(f"reward term {t.name!r}: stages {bad} do not exist; the task has stages 0..{n - 1}")
+      for k in range(n + 1):
+        mask[k, i] = weights[min(k, n - 1)] if min(k, n - 1) in t.cfg.stages else 0.0
+    return command, mask.to(env.device)
 
   @property
   def step_values(self) -> dict[str, torch.Tensor]:
@@ -50,6 +80,8 @@ class RewardManager:
         raise ValueError(f"reward term {t.name!r} must return ({self._env.num_envs},), got {tuple(value.shape)}")
       values.append(value)
     weighted = torch.stack(values, dim=1) * (self._weights * dt)
+    if self._stage_mask is not None:
+      weighted = weighted * self._stage_mask[self._stage_command.stage]
     if valid is not None:
       weighted = torch.where(valid[:, None], weighted, torch.zeros_like(weighted))
     # In place: a captured step (sim.tensor_graph) must keep writing the buffers others read.
@@ -66,4 +98,6 @@ class RewardManager:
     return log
 
   def describe(self) -> str:
-    return "rewards\n" + "\n".join(f"  {t.name:<32} weight {t.cfg.weight:g}" for t in self.terms)
+    def stages(t: ResolvedTerm) -> str:
+      return "" if t.cfg.stages is None else f"  stages {','.join(map(str, t.cfg.stages))}"
+    return "rewards\n" + "\n".join(f"  {t.name:<32} weight {t.cfg.weight:g}{stages(t)}" for t in self.terms)

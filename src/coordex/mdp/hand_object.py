@@ -39,22 +39,29 @@ class HandObjectCfg:
   """The palm's outward normal in palm_body's frame."""
   entity: str = "robot"
   grasp_distance: float = 0.10
-  """Mean fingertip-object distance below which a grasp can hold [m]."""
+  """Fingertip-object distance (mean, or smallest: `grasp_distance_reduce`) below which a grasp can hold [m]."""
+  grasp_distance_reduce: str = "mean"
+  """"mean" over the fingertips (WalkGrab) or "min", the nearest one (WalkPickTurn)."""
   contact_force: float = 1.0
   """A fingertip presses when its sensor reads more than this [N]."""
   min_contacts: int = 2
-  """Pressing fingertips a grasp needs, the thumb among them."""
+  """Pressing fingertips a grasp needs."""
+  require_thumb: bool = True
+  """The thumb must be among the pressing fingertips."""
 
   def __post_init__(self) -> None:
     if len(self.tip_sites) != len(self.tip_sensors):
       raise ValueError(f"HandObjectCfg: {len(self.tip_sites)} tip sites but {len(self.tip_sensors)} tip sensors; "
                        "give one sensor per fingertip, thumb first")
+    if self.grasp_distance_reduce not in ("mean", "min"):
+      raise ValueError(f"HandObjectCfg: grasp_distance_reduce={self.grasp_distance_reduce!r}; use 'mean' or 'min'")
 
 
 def grasped(env: Any, hand: HandObjectCfg) -> torch.Tensor:
   """(N,) bool: the paper's grasp predicate."""
   return manipulation.object_grasped(env, hand.object, hand.tip_sites, hand.tip_sensors, hand.grasp_distance,
-                                     hand.contact_force, hand.min_contacts, hand.entity)
+                                     hand.contact_force, hand.min_contacts, hand.entity, hand.grasp_distance_reduce,
+                                     hand.require_thumb)
 
 
 def lift(env: Any, hand: HandObjectCfg) -> torch.Tensor:

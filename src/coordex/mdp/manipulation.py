@@ -1,7 +1,8 @@
 """Hand-object terms shared by the manipulation tasks: fingertip contact forces, object and body poses
 in the robot's base frame or in a hand frame, the object's lift, and the grasp predicate of the paper
-(tab:task_success): the fingertips' mean distance to the object below `distance`, at least
-`min_contacts` fingertip sensors above `force` newtons, one of them the thumb (the first sensor).
+(tab:task_success): the fingertips' mean (WalkGrab) or smallest (WalkPickTurn) distance to the object
+below `distance`, at least `min_contacts` fingertip sensors above `force` newtons, one of them the thumb
+(the first sensor) where the task asks for it.
 The predicate is computed once per step and shared by every term that asks.
 
 Contact sensors are MuJoCo contact sensors reading (found, net force x, y, z), as
@@ -29,24 +30,30 @@ def fingertip_force_magnitudes(env: Any, sensors: tuple[str, ...]) -> torch.Tens
   return torch.stack([state.contact_force(env, s) for s in sensors], dim=1)
 
 
-def fingertip_object_distance(env: Any, object: str, sites: tuple[str, ...], entity: str = "robot") -> torch.Tensor:
-  """(N,) mean distance of the fingertip sites to the object's root position."""
+def fingertip_object_distance(env: Any, object: str, sites: tuple[str, ...], entity: str = "robot",
+                              reduce: str = "mean") -> torch.Tensor:
+  """(N,) mean (reduce="mean") or smallest ("min") distance of the fingertip sites to the object's root
+  position."""
   tips = env.sim.site_xpos[:, env.scene[entity].site_index(tuple(sites))]
-  return torch.linalg.norm(tips - state.root_pos_w(env, object)[:, None], dim=-1).mean(dim=1)
+  d = torch.linalg.norm(tips - state.root_pos_w(env, object)[:, None], dim=-1)
+  return d.amin(dim=1) if reduce == "min" else d.mean(dim=1)
 
 
 def object_grasped(
   env: Any, object: str, sites: tuple[str, ...], sensors: tuple[str, ...], distance: float = 0.10, force: float = 1.0,
-  min_contacts: int = 2, entity: str = "robot",
+  min_contacts: int = 2, entity: str = "robot", reduce: str = "mean", require_thumb: bool = True,
 ) -> torch.Tensor:
-  """(N,) bool: tips within `distance` of the object on average and >= min_contacts tips pressing with
-  more than `force` N, the thumb (first sensor) among them."""
+  """(N,) bool: the tips' mean (or, reduce="min", nearest) distance to the object below `distance` and
+  >= min_contacts tips pressing with more than `force` N, the thumb (first sensor) among them if
+  require_thumb."""
   def compute() -> torch.Tensor:
     pressing = fingertip_force_magnitudes(env, sensors) > force
-    near = fingertip_object_distance(env, object, sites, entity) < distance
-    return near & pressing[:, 0] & (pressing.sum(dim=1) >= min_contacts)
+    near = fingertip_object_distance(env, object, sites, entity, reduce) < distance
+    ok = near & (pressing.sum(dim=1) >= min_contacts)
+    return ok & pressing[:, 0] if require_thumb else ok
 
-  return state._cached(env, ("object_grasped", object, sites, sensors, distance, force, min_contacts), compute)
+  key = ("object_grasped", object, sites, sensors, distance, force, min_contacts, reduce, require_thumb)
+  return state._cached(env, key, compute)
 
 
 def object_lift(env: Any, object: str, rest_height: float) -> torch.Tensor:

@@ -111,6 +111,8 @@ class StageCommand(CommandTerm):
     self.attempt_stage = torch.zeros(n, dtype=torch.long, device=dev)
     self.dwell = torch.zeros(n, dtype=torch.long, device=dev)
     self.pending = torch.zeros(n, dtype=torch.bool, device=dev)
+    self.advanced = torch.zeros(n, dtype=torch.bool, device=dev)
+    """Whether the world's stage went up at the end of the last step (the stage-progress bonus)."""
     self.object_start_z = torch.zeros(n, device=dev)
     nq, nv = env.sim.qpos.shape[1], env.sim.qvel.shape[1]
     # One spare row per stage: worlds that do not insert write there.
@@ -168,6 +170,7 @@ class StageCommand(CommandTerm):
     self._insert(capture)
     self.pending &= ~capture
     passed = cfg.gate(env, self.stage, **cfg.gate_params) & in_range & running
+    self.advanced.copy_(passed)
     self.stage += passed.long()
     self.pending = torch.where(passed, self.stage < cfg.num_stages, self.pending)
     self.dwell = torch.where(passed, torch.zeros_like(self.dwell), self.dwell)
@@ -217,7 +220,8 @@ class StageCommand(CommandTerm):
     cdf = torch.cumsum(p, 0)
     target = torch.searchsorted(cdf, (torch.rand(n, device=p.device) * cdf[-1])[:, None]).squeeze(1)
     target = target.clamp(max=cfg.num_stages - 1)
-    target = torch.where(self.fill[target] > 0, target, torch.zeros_like(target))
+    usable = (self.fill[target] > 0) & cfg.rsi
+    target = torch.where(usable, target, torch.zeros_like(target))
     index = (torch.rand(n, device=p.device) * self.fill[target].float()).long()
     index = torch.minimum(index, (self.fill[target] - 1).clamp(min=0))
     stored = (target > 0)[:, None]
@@ -228,6 +232,7 @@ class StageCommand(CommandTerm):
     self.attempt_stage[env_ids] = target
     self.dwell[env_ids] = 0
     self.pending[env_ids] = False
+    self.advanced[env_ids] = False
     self.last_shares.copy_(torch.zeros_like(self.last_shares).index_add_(0, target, torch.ones(n, device=p.device)) / n)
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -250,6 +255,11 @@ class StageCommandCfg(CommandTermCfg):
   """Unused: stages change by their gates, starts by reset_to_stage_snapshot."""
   num_stages: int = 3
   """Stages 0 .. num_stages - 1; completing the last one is the task's success (stage == num_stages)."""
+  stage_weights: tuple[float, ...] = (1.0, 1.0, 1.0)
+  """w_i of the staged reward r = sum_i w_i 1[s = i] r_i (the reward terms declared with `stages`)."""
+  rsi: bool = True
+  """Reset worlds into stored stages. False: every episode starts at stage 0 (the ablation without
+  NoDemoRSI); stages, snapshots and success rates are still tracked and logged."""
   gate: Callable[..., torch.Tensor] | None = None
   """gate(env, stage, **gate_params) -> (N,) bool: the world's current stage is complete."""
   gate_params: dict[str, Any] = field(default_factory=dict)
@@ -284,6 +294,8 @@ class StageCommandCfg(CommandTermCfg):
   def __post_init__(self) -> None:
     if len(self.min_dwell_steps) != self.num_stages:
       raise ValueError(f"min_dwell_steps {self.min_dwell_steps} needs one entry per stage ({self.num_stages})")
+    if len(self.stage_weights) != self.num_stages or min(self.stage_weights) <= 0:
+      raise ValueError(f"stage_weights {self.stage_weights} needs one positive weight per stage ({self.num_stages})")
     if len(self.fixed_weights) != self.num_stages - 1:
       raise ValueError(f"fixed_weights {self.fixed_weights} needs one weight per stage after stage 0")
 
@@ -291,6 +303,16 @@ class StageCommandCfg(CommandTermCfg):
 def reset_to_stage_snapshot(env: Any, env_ids: torch.Tensor, command: str = "stage") -> None:
   """NoDemoRSI's reset (declare it after the other reset events): a stored stage snapshot, or the default."""
   env.command_manager.terms[command].draw(env_ids)
+
+
+def stage_advanced(env: Any, command: str = "stage") -> torch.Tensor:
+  """1 on the step after a world's stage went up (the stage-progress bonus 1[s_t > s_t-1])."""
+  return env.command_manager.terms[command].advanced.float()
+
+
+def current_stage(env: Any, command: str = "stage") -> torch.Tensor:
+  """The world's stage, num_stages once the last is complete (reduce="max": the furthest stage reached)."""
+  return env.command_manager.terms[command].stage.float()
 
 
 def stage_complete(env: Any, command: str = "stage") -> torch.Tensor:

@@ -146,3 +146,55 @@ def time_out_flag(env: Any) -> torch.Tensor:
 def undesired_contacts(env: Any, sensors: tuple[str, ...], threshold: float = 1.0) -> torch.Tensor:
   """How many of the contact sensors feel more than `threshold` newtons."""
   return torch.stack([state.contact_force(env, name) > threshold for name in sensors], dim=1).float().sum(dim=1)
+
+
+def upright(env: Any, std: float, entity: str = "robot") -> torch.Tensor:
+  """exp(-|g_xy|^2 / std^2), g the gravity direction in the base frame."""
+  return torch.exp(-torch.sum(torch.square(state.projected_gravity_b(env, entity)[:, :2]), dim=1) / std**2)
+
+
+def excess_speed(env: Any, axis: str, limit: float, max_excess: float = 5.0, entity: str = "robot") -> torch.Tensor:
+  """clip(|v| - limit, 0, max_excess) of the base-frame velocity along `axis`: "x", "y" (linear) or
+  "yaw" (angular about z). Use with a negative weight."""
+  if axis == "yaw":
+    v = state.root_ang_vel_b(env, entity)[:, 2]
+  else:
+    v = state.root_lin_vel_b(env, entity)[:, {"x": 0, "y": 1}[axis]]
+  return (torch.abs(v) - limit).clamp(0.0, max_excess)
+
+
+def feet_slip(env: Any, sensors: tuple[str, ...], bodies: tuple[str, ...], threshold: float = 1.0,
+              entity: str = "robot") -> torch.Tensor:
+  """sum over the feet of 1[contact > threshold N] |v_xy| of the foot: sliding while on the ground.
+  sensors and bodies pair up (one foot each)."""
+  contact = torch.stack([state.contact_force(env, s) > threshold for s in sensors], dim=1)
+  lin, _ = state.body_velocity_w(env, env.scene[entity].body_index(tuple(bodies)))
+  return (contact.float() * torch.linalg.norm(lin[..., :2], dim=-1)).sum(dim=1)
+
+
+class JointTargetRateL2:
+  """sum (u_t - u_t-1)^2 over the joint targets of the given action terms (for frozen-prior latent
+  actions, the decoded targets: the paper's joint action rate). 0 on an episode's first step.
+  Params: terms (action terms with a `target` tensor)."""
+
+  def __init__(self, env: Any, cfg: Any):
+    names = tuple(cfg.params["terms"])
+    for name in names:
+      if not isinstance(getattr(env.action_manager.terms[name], "target", None), torch.Tensor):
+        raise ValueError(f"JointTargetRateL2: action term {name!r} has no joint target tensor")
+    self._previous = torch.zeros_like(self._targets(env, names))
+    self._fresh = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
+
+  @staticmethod
+  def _targets(env: Any, names: tuple[str, ...]) -> torch.Tensor:
+    return torch.cat([env.action_manager.terms[n].target for n in names], dim=1)
+
+  def __call__(self, env: Any, terms: tuple[str, ...]) -> torch.Tensor:
+    target = self._targets(env, tuple(terms))
+    rate = torch.where(self._fresh, 0.0, torch.sum(torch.square(target - self._previous), dim=1))
+    self._previous.copy_(target)
+    self._fresh.fill_(False)
+    return rate
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self._fresh.index_fill_(0, env_ids, True)

@@ -39,6 +39,11 @@ def quat_yaw(q_wxyz: torch.Tensor) -> torch.Tensor:
   return torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+def wrap_to_pi(angle: torch.Tensor) -> torch.Tensor:
+  """The angle in (-pi, pi] [rad]."""
+  return torch.atan2(torch.sin(angle), torch.cos(angle))
+
+
 def yaw_quat(q_wxyz: torch.Tensor) -> torch.Tensor:
   """The heading part of q: the rotation about world z by q's yaw angle."""
   yaw = quat_yaw(q_wxyz)

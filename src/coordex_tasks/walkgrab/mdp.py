@@ -23,11 +23,6 @@ def heading_forward(env: Any, std: float, entity: str = "robot") -> torch.Tensor
   return torch.exp(-torch.square(quat_yaw(state.root_quat_w(env, entity)) / std))
 
 
-def upright(env: Any, std: float, entity: str = "robot") -> torch.Tensor:
-  """exp(-|g_xy|^2 / std^2), g the gravity direction in the base frame."""
-  return torch.exp(-torch.sum(torch.square(state.projected_gravity_b(env, entity)[:, :2]), dim=1) / std**2)
-
-
 def root_y_below_zero(env: Any, limit: float = 0.5, entity: str = "robot") -> torch.Tensor:
   """clip(-y, 0, limit): how far the root strays toward the table side of the walking line [m]."""
   return (-state.root_pos_w(env, entity)[:, 1]).clamp(0.0, limit)

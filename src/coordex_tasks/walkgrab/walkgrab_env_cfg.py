@@ -227,7 +227,7 @@ class WalkGrabRewards:
   forward_target: RewardTermCfg = term(RewardTermCfg, func=walkgrab.root_position_target, weight=25.0,
                                        params={"target": (SUCCESS_X, 0.0)})
   heading: RewardTermCfg = term(RewardTermCfg, func=walkgrab.heading_forward, weight=10.0, params={"std": 0.3})
-  upright: RewardTermCfg = term(RewardTermCfg, func=walkgrab.upright, weight=5.0, params={"std": 0.2})
+  upright: RewardTermCfg = term(RewardTermCfg, func=mdp.upright, weight=5.0, params={"std": 0.2})
   y_below_zero: RewardTermCfg = term(RewardTermCfg, func=walkgrab.root_y_below_zero, weight=-10.0)
   # termination / generic
   success: RewardTermCfg = term(RewardTermCfg, func=walkgrab.success_reward, weight=500.0,
