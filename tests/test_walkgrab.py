@@ -21,7 +21,8 @@ from coordex.train.overrides import apply_overrides
 from coordex.train.runner import train
 from coordex_tasks.demos.common import finger_pose
 from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_POWER_GRASP
-from coordex_tasks.walkgrab.walkgrab_env_cfg import ACTOR_GROUPS, HAND
+from coordex_tasks.loco_manipulation import ACTOR_GROUPS
+from coordex_tasks.walkgrab.walkgrab_env_cfg import HAND
 
 CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "walkgrab_s0_000.npz"
 

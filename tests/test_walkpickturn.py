@@ -25,7 +25,8 @@ from coordex.train.runner import train
 from coordex_tasks.demos.common import finger_pose
 from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_POWER_GRASP
 from coordex_tasks.walkpickturn import mdp as wpt
-from coordex_tasks.walkpickturn.walkpickturn_env_cfg import ACTOR_GROUPS, GATES, HAND
+from coordex_tasks.loco_manipulation import ACTOR_GROUPS
+from coordex_tasks.walkpickturn.walkpickturn_env_cfg import GATES, HAND
 
 
 def _overrides(priors, num_envs: int = 2) -> list[str]:

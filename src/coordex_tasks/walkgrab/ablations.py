@@ -25,8 +25,8 @@ from coordex.mdp.latent_action import LatentPriorActionCfg
 from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
 from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
 from coordex_tasks.robots import G1_JOINT_NAMES, WUJI_JOINT_NAMES, g1_action_scale
+from coordex_tasks.loco_manipulation import ACTOR_GROUPS
 from coordex_tasks.walkgrab.walkgrab_env_cfg import (
-  ACTOR_GROUPS,
   CriticObs,
   WalkGrabActions,
   WalkGrabCfg,

@@ -64,11 +64,11 @@ from coordex.managers import (
 from coordex.mdp import hand_object as ho
 from coordex.mdp import hand_tracking, manipulation
 from coordex.mdp.hand_object import HandObjectCfg
-from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action, prior_mean
+from coordex.mdp.latent_action import decoded_action, prior_mean
 from coordex.mdp.metrics import JointTargetRate
-from coordex.scene import ContactSensorCfg, SceneCfg
+from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
-from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
+from coordex.train.agent_cfg import PpoRunnerCfg
 from coordex_tasks.objects import BOTTLE_HEIGHT, SIDE_TABLE_HEIGHT
 from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
 from coordex_tasks.robots import (
@@ -81,7 +81,14 @@ from coordex_tasks.robots import (
   WUJI_POWER_GRASP,
   fingertip_contact_sensors,
   g1_wuji_entity,
-  grasp_sim_cfg,
+)
+from coordex_tasks.loco_manipulation import (
+  TABLE_CONTACT_SENSORS,
+  LastActionObs,
+  PriorLatentActions,
+  grasp_task_sim,
+  residual_agent,
+  table_contact_sensors,
 )
 from coordex_tasks.scenes import walkgrab_scene
 from coordex_tasks.walkgrab import mdp as walkgrab
@@ -99,17 +106,10 @@ THUMB_GRASP_POSE = tuple(WUJI_POWER_GRASP[j] for j in THUMB_JOINTS)
 SUCCESS_X = 2.0
 SUCCESS_LIFT = 0.02
 
-_TABLE_PARTS = {"pelvis": False, "torso_link": False, "left_hip_pitch_link": True, "right_hip_pitch_link": True,
-                "left_shoulder_pitch_link": True, "right_shoulder_pitch_link": True}
-"""Robot parts whose table contact is penalized (True: with their subtree, e.g. the arm with its hand)."""
-TABLE_CONTACT_SENSORS = tuple(f"{body}_table" for body in _TABLE_PARTS)
-
-
 def walkgrab_task_scene() -> SceneCfg:
   scene = walkgrab_scene(g1_wuji_entity(), num_envs=4096)
-  table = tuple(ContactSensorCfg(name=f"{body}_table", body=f"robot/{body}", subtree=subtree,
-                                 other_body="side_table/table") for body, subtree in _TABLE_PARTS.items())
-  scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("bottle/body"), *table)
+  scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("bottle/body"),
+                           *table_contact_sensors("side_table/table"))
   return scene
 
 
@@ -117,10 +117,8 @@ def walkgrab_task_scene() -> SceneCfg:
 
 
 @dataclass
-class WalkGrabActions:
-  body: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/body_walkgrab/prior", obs_group="body_prior")
-  hand: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/hand_wuji/prior", obs_group="hand_prior",
-                                    ema=0.4)
+class WalkGrabActions(PriorLatentActions):
+  pass
 
 
 # -- observations --------------------------------------------------------------------------------------------
@@ -131,11 +129,6 @@ class TaskObs(ObsGroupCfg):
   enable_corruption: bool = True
   stage: ObsTermCfg = term(ObsTermCfg, func=mdp.single_stage_one_hot)
   projected_gravity: ObsTermCfg = term(ObsTermCfg, func=mdp.projected_gravity, noise=UniformNoiseCfg(-0.05, 0.05))
-
-
-@dataclass
-class LastActionObs(ObsGroupCfg):
-  actions: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
 
 
 @dataclass
@@ -183,10 +176,6 @@ class CriticObs(ObsGroupCfg):
   table_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params={"entity": "side_table", "body": "table"})
   body_prior_mean: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "body"})
   hand_prior_mean: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "hand"})
-
-
-ACTOR_GROUPS = ("task", "body_prior", "hand_prior", "last_action", "hand_object", "objects", "body_prior_mean",
-                "hand_prior_mean")
 
 
 @dataclass
@@ -290,24 +279,14 @@ class WalkGrabProfiles:
                                   y_label="forward velocity, base frame [m/s]")
 
 
-def _walkgrab_sim() -> SimCfg:
-  # Observations read site and body poses right after a reset: the forward stays on. A grasp on the
-  # walking robot needs more constraint rows than the standing robot's estimate.
-  return grasp_sim_cfg(forward_on_reset=True, nconmax=96, njmax=384)
-
-
 def walkgrab_agent() -> PpoRunnerCfg:
-  return PpoRunnerCfg(
-    num_steps_per_env=24, max_iterations=20000, save_interval=100, experiment_name="walkgrab", init_noise_std=0.22,
-    actor=CoordinatedActorCfg(), critic=MlpCfg(hidden_dims=(1024, 512, 256)),
-    actor_obs_groups=ACTOR_GROUPS, critic_obs_groups=("critic",),
-  )
+  return residual_agent("walkgrab")
 
 
 @dataclass
 class WalkGrabCfg(TaskCfg, task="WalkGrab"):
   scene: SceneCfg = field(default_factory=walkgrab_task_scene)
-  sim: SimCfg = field(default_factory=_walkgrab_sim)
+  sim: SimCfg = field(default_factory=grasp_task_sim)
   decimation: int = 4
   episode_length_s: float = 15.0
   actions: WalkGrabActions = field(default_factory=WalkGrabActions)

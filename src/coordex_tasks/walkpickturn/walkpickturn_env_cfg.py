@@ -64,12 +64,12 @@ from coordex.managers import (
 from coordex.mdp import hand_object as ho
 from coordex.mdp import hand_tracking, manipulation, nodemo_rsi
 from coordex.mdp.hand_object import HandObjectCfg
-from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action, prior_mean
+from coordex.mdp.latent_action import decoded_action, prior_mean
 from coordex.mdp.metrics import JointTargetRate
 from coordex.mdp.nodemo_rsi import StageCommandCfg
 from coordex.scene import ContactSensorCfg, SceneCfg
 from coordex.sim import SimCfg
-from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
+from coordex.train.agent_cfg import PpoRunnerCfg
 from coordex_tasks.objects import CUBE_SIZE, PICK_TABLE_HEIGHT
 from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
 from coordex_tasks.robots import (
@@ -81,7 +81,14 @@ from coordex_tasks.robots import (
   WUJI_PALM_SITE,
   fingertip_contact_sensors,
   g1_wuji_entity,
-  grasp_sim_cfg,
+)
+from coordex_tasks.loco_manipulation import (
+  TABLE_CONTACT_SENSORS,
+  LastActionObs,
+  PriorLatentActions,
+  grasp_task_sim,
+  residual_agent,
+  table_contact_sensors,
 )
 from coordex_tasks.scenes import walkpickturn_scene
 from coordex_tasks.walkpickturn import mdp as wpt
@@ -95,10 +102,6 @@ HAND = HandObjectCfg(
 )
 """The WUJI hand and the cube, with WalkPickTurn's grasp predicate (tab:task_success)."""
 
-_TABLE_PARTS = {"pelvis": False, "torso_link": False, "left_hip_pitch_link": True, "right_hip_pitch_link": True,
-                "left_shoulder_pitch_link": True, "right_shoulder_pitch_link": True}
-"""Robot parts whose table contact is penalized (True: with their subtree, e.g. the arm with its hand)."""
-TABLE_CONTACT_SENSORS = tuple(f"{body}_table" for body in _TABLE_PARTS)
 FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
 FOOT_SENSORS = ("left_foot_contact", "right_foot_contact")
 GATES = StageGateCfg(feet=FEET, table_sensors=TABLE_CONTACT_SENSORS)
@@ -110,11 +113,10 @@ LEFT_ARM_JOINTS = tuple(j for j in G1_JOINT_NAMES if j.startswith("left_") and (
 
 def walkpickturn_task_scene() -> SceneCfg:
   scene = walkpickturn_scene(g1_wuji_entity(), num_envs=4096)
-  table = tuple(ContactSensorCfg(name=f"{body}_table", body=f"robot/{body}", subtree=subtree,
-                                 other_body="table/table") for body, subtree in _TABLE_PARTS.items())
   feet = tuple(ContactSensorCfg(name=name, body=f"robot/{body}", other_body="world", other_subtree=False)
                for name, body in zip(FOOT_SENSORS, FEET))
-  scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("cube/body"), *table, *feet)
+  scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("cube/body"),
+                           *table_contact_sensors("table/table"), *feet)
   return scene
 
 
@@ -132,10 +134,8 @@ class WalkPickTurnCommands:
 
 
 @dataclass
-class WalkPickTurnActions:
-  body: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/body_walkgrab/prior", obs_group="body_prior")
-  hand: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/hand_wuji/prior", obs_group="hand_prior",
-                                    ema=0.4)
+class WalkPickTurnActions(PriorLatentActions):
+  pass
 
 
 # -- observations --------------------------------------------------------------------------------------------
@@ -152,11 +152,6 @@ class TaskObs(ObsGroupCfg):
   enable_corruption: bool = True
   stage: ObsTermCfg = term(ObsTermCfg, func=mdp.generated_commands, params=_STAGE)
   projected_gravity: ObsTermCfg = term(ObsTermCfg, func=mdp.projected_gravity, noise=UniformNoiseCfg(-0.05, 0.05))
-
-
-@dataclass
-class LastActionObs(ObsGroupCfg):
-  actions: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
 
 
 @dataclass
@@ -200,10 +195,6 @@ class CriticObs(ObsGroupCfg):
   table_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_TABLE)
   body_prior_mean: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "body"})
   hand_prior_mean: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "hand"})
-
-
-ACTOR_GROUPS = ("task", "body_prior", "hand_prior", "last_action", "hand_object", "objects", "body_prior_mean",
-                "hand_prior_mean")
 
 
 @dataclass
@@ -310,22 +301,14 @@ class WalkPickTurnMetrics:
   """Mean change of the decoded body joint targets per control step [rad]."""
 
 
-def _walkpickturn_sim() -> SimCfg:
-  return grasp_sim_cfg(forward_on_reset=True, nconmax=96, njmax=384)
-
-
 def walkpickturn_agent() -> PpoRunnerCfg:
-  return PpoRunnerCfg(
-    num_steps_per_env=24, max_iterations=20000, save_interval=100, experiment_name="walkpickturn",
-    init_noise_std=0.22, actor=CoordinatedActorCfg(), critic=MlpCfg(hidden_dims=(1024, 512, 256)),
-    actor_obs_groups=ACTOR_GROUPS, critic_obs_groups=("critic",),
-  )
+  return residual_agent("walkpickturn")
 
 
 @dataclass
 class WalkPickTurnCfg(TaskCfg, task="WalkPickTurn"):
   scene: SceneCfg = field(default_factory=walkpickturn_task_scene)
-  sim: SimCfg = field(default_factory=_walkpickturn_sim)
+  sim: SimCfg = field(default_factory=grasp_task_sim)
   decimation: int = 4
   episode_length_s: float = 10.0
   commands: WalkPickTurnCommands = field(default_factory=WalkPickTurnCommands)

@@ -1,0 +1,60 @@
+"""What the loco-manipulation tasks on the frozen priors share (WalkGrab, WalkPickTurn): the latent
+actions on the two priors, the last-action group, the robot-table contact sensors, the grasp physics
+settings and the residual PPO runner (tab:hp-shared)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from coordex import mdp
+from coordex.managers import ObsGroupCfg, ObsTermCfg, term
+from coordex.mdp.latent_action import LatentPriorActionCfg
+from coordex.scene import ContactSensorCfg
+from coordex.sim import SimCfg
+from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
+from coordex_tasks.robots import grasp_sim_cfg
+
+ACTOR_GROUPS = ("task", "body_prior", "hand_prior", "last_action", "hand_object", "objects", "body_prior_mean",
+                "hand_prior_mean")
+"""The actor's observation groups, in tab:obs-all's order."""
+
+TABLE_PARTS = {"pelvis": False, "torso_link": False, "left_hip_pitch_link": True, "right_hip_pitch_link": True,
+               "left_shoulder_pitch_link": True, "right_shoulder_pitch_link": True}
+"""Robot parts whose table contact is penalized (True: with their subtree, e.g. the arm with its hand)."""
+TABLE_CONTACT_SENSORS = tuple(f"{body}_table" for body in TABLE_PARTS)
+
+
+def table_contact_sensors(table_body: str) -> tuple[ContactSensorCfg, ...]:
+  """One sensor per TABLE_PARTS entry against `table_body` ('<entity>/<body>'), named '<part>_table'."""
+  return tuple(ContactSensorCfg(name=f"{body}_table", body=f"robot/{body}", subtree=subtree, other_body=table_body)
+               for body, subtree in TABLE_PARTS.items())
+
+
+@dataclass
+class PriorLatentActions:
+  """28 actions: the body prior's 16-d residual, then the hand prior's 12-d one (EMA 0.4). The priors
+  default to the shipped ones under assets/priors."""
+
+  body: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/body_walkgrab/prior", obs_group="body_prior")
+  hand: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/hand_wuji/prior", obs_group="hand_prior",
+                                    ema=0.4)
+
+
+@dataclass
+class LastActionObs(ObsGroupCfg):
+  actions: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
+
+
+def grasp_task_sim() -> SimCfg:
+  # Observations read site and body poses right after a reset: the forward stays on. A grasp on the
+  # walking robot needs more constraint rows than the standing robot's estimate.
+  return grasp_sim_cfg(forward_on_reset=True, nconmax=96, njmax=384)
+
+
+def residual_agent(experiment_name: str) -> PpoRunnerCfg:
+  """PPO over the priors (tab:hp-shared): the coordinated actor, critic [1024, 512, 256], 24 steps, std 0.22."""
+  return PpoRunnerCfg(
+    num_steps_per_env=24, max_iterations=20000, save_interval=100, experiment_name=experiment_name,
+    init_noise_std=0.22, actor=CoordinatedActorCfg(), critic=MlpCfg(hidden_dims=(1024, 512, 256)),
+    actor_obs_groups=ACTOR_GROUPS, critic_obs_groups=("critic",),
+  )
