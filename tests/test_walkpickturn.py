@@ -92,7 +92,7 @@ def test_the_observation_is_the_papers_620_and_the_critic_sees_it_without_noise(
 
 def test_stage_zero_gate_wants_the_open_hand_just_above_the_cube(env):
   _restart(env)
-  points = wpt._hand_points(env, HAND)
+  points = ho.hand_points(env, HAND)
   _put_cube(env, 0, points[0].mean(dim=0) - torch.tensor([0.0, 0.0, 0.15]))  # 15 cm under the hand
   _put_cube(env, 1, points[1].mean(dim=0) - torch.tensor([0.0, 0.25, 0.15]))  # and 25 cm to the side
   _settle(env)

@@ -8,4 +8,5 @@ from coordex_tasks import demos  # noqa: F401
 from coordex_tasks import priors  # noqa: F401
 from coordex_tasks import walkgrab  # noqa: F401
 from coordex_tasks import walkpickturn  # noqa: F401
+from coordex_tasks import openfridge  # noqa: F401
 from coordex_tasks import pipelines  # noqa: F401

@@ -30,6 +30,16 @@ def table_contact_sensors(table_body: str) -> tuple[ContactSensorCfg, ...]:
                for body, subtree in TABLE_PARTS.items())
 
 
+FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
+FOOT_SENSORS = ("left_foot_contact", "right_foot_contact")
+
+
+def foot_contact_sensors() -> tuple[ContactSensorCfg, ...]:
+  """Each foot against the floor (FOOT_SENSORS, in the order of FEET)."""
+  return tuple(ContactSensorCfg(name=name, body=f"robot/{body}", other_body="world", other_subtree=False)
+               for name, body in zip(FOOT_SENSORS, FEET))
+
+
 @dataclass
 class PriorLatentActions:
   """28 actions: the body prior's 16-d residual, then the hand prior's 12-d one (EMA 0.4). The priors

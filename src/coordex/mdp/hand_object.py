@@ -24,7 +24,7 @@ class HandObjectCfg:
   """The hand and the object that the hand-object terms relate."""
 
   object: str
-  """Entity name of the free object (e.g. 'bottle')."""
+  """Entity name of the object (e.g. 'bottle', or 'fridge' with object_site its handle)."""
   tip_sites: tuple[str, ...]
   """Fingertip sites of the hand entity, thumb first."""
   tip_sensors: tuple[str, ...]
@@ -33,8 +33,11 @@ class HandObjectCfg:
   """Site on the palm surface."""
   palm_body: str
   """Body whose frame is the palm's (its `palm_normal` axis points out of the palm)."""
-  rest_height: float
+  rest_height: float = 0.0
   """Height of the object's origin when it rests where the episode puts it [m] (lift is measured from it)."""
+  object_site: str | None = None
+  """A site of the object that stands for it (the fridge's handle point); None: the object's root (a free
+  object). Lift, tilt and speed terms read the root and need a free object."""
   palm_normal: tuple[float, float, float] = (1.0, 0.0, 0.0)
   """The palm's outward normal in palm_body's frame."""
   entity: str = "robot"
@@ -71,12 +74,26 @@ def lift(env: Any, hand: HandObjectCfg) -> torch.Tensor:
 
 def tip_distance(env: Any, hand: HandObjectCfg) -> torch.Tensor:
   """(N,) mean fingertip distance to the object's origin [m]."""
-  return manipulation.fingertip_object_distance(env, hand.object, hand.tip_sites, hand.entity)
+  if hand.object_site is None:
+    return manipulation.fingertip_object_distance(env, hand.object, hand.tip_sites, hand.entity)
+  return torch.linalg.norm(_tip_pos(env, hand) - object_pos(env, hand)[:, None], dim=-1).mean(dim=1)
 
 
 def palm_distance(env: Any, hand: HandObjectCfg) -> torch.Tensor:
-  """(N,) distance of the palm site to the object's origin [m]."""
-  return torch.linalg.norm(_palm_pos(env, hand) - state.root_pos_w(env, hand.object), dim=1)
+  """(N,) distance of the palm site to the object [m]."""
+  return torch.linalg.norm(_palm_pos(env, hand) - object_pos(env, hand), dim=1)
+
+
+def object_pos(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """(N, 3) where the hand reaches for: the object's site if it names one, else its root."""
+  if hand.object_site is None:
+    return state.root_pos_w(env, hand.object)
+  return env.sim.site_xpos[:, env.scene[hand.object].site_index(hand.object_site)][:, 0]
+
+
+def hand_points(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """(N, 1 + tips, 3) the palm site and the fingertips."""
+  return torch.cat([_palm_pos(env, hand)[:, None], _tip_pos(env, hand)], dim=1)
 
 
 def _palm_pos(env: Any, hand: HandObjectCfg) -> torch.Tensor:
@@ -99,9 +116,13 @@ def hand_object_distance(env: Any, hand: HandObjectCfg, sharpness: float = 8.5) 
 
   The paper's printed formula is cut after its first half; the second half chosen here holds the term
   at its maximum once the object is grasped, so that closing the fingers never costs approach reward."""
-  points = torch.cat([_palm_pos(env, hand)[:, None], _tip_pos(env, hand)], dim=1)
-  d = torch.linalg.norm(points - state.root_pos_w(env, hand.object)[:, None], dim=-1).mean(dim=1)
-  return 0.5 * (torch.exp(-sharpness * d) + grasped(env, hand).float())
+  return 0.5 * (hand_object_proximity(env, hand, sharpness) + grasped(env, hand).float())
+
+
+def hand_object_proximity(env: Any, hand: HandObjectCfg, sharpness: float = 10.0) -> torch.Tensor:
+  """exp(-sharpness * mean distance of palm and fingertips to the object)."""
+  d = torch.linalg.norm(hand_points(env, hand) - object_pos(env, hand)[:, None], dim=-1).mean(dim=1)
+  return torch.exp(-sharpness * d)
 
 
 def finger_opposition(env: Any, hand: HandObjectCfg) -> torch.Tensor:
@@ -109,7 +130,7 @@ def finger_opposition(env: Any, hand: HandObjectCfg) -> torch.Tensor:
   other fingertips (pi: thumb and fingers on opposite sides), counted while the fingertips are within
   the grasp distance of the object (elsewhere the angle says nothing about a grasp)."""
   sites = env.scene[hand.entity].site_index
-  axis = state.root_pos_w(env, hand.object)[:, :2]
+  axis = object_pos(env, hand)[:, :2]
   thumb = env.sim.site_xpos[:, sites(hand.tip_sites[:1])][:, 0, :2] - axis
   others = env.sim.site_xpos[:, sites(hand.tip_sites[1:])][..., :2].mean(dim=1) - axis
   cos = (thumb * others).sum(dim=1) / (torch.linalg.norm(thumb, dim=1) * torch.linalg.norm(others, dim=1) + 1e-6)
@@ -120,6 +141,24 @@ def finger_opposition(env: Any, hand: HandObjectCfg) -> torch.Tensor:
 def fingertip_contact(env: Any, hand: HandObjectCfg) -> torch.Tensor:
   """Share of fingertips pressing on the object (> contact_force)."""
   return (_forces(env, hand) > hand.contact_force).float().mean(dim=1)
+
+
+def fingertip_contact_count(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """Share of fingertips pressing + 0.25 ((n - 2)+ / 3)^2, n of them pressing (tab:rew-fridge's fingertip
+  contact: more than two pressing tips earn a bonus)."""
+  pressing = (_forces(env, hand) > hand.contact_force).float()
+  extra = (pressing.sum(dim=1) - 2.0).clamp(min=0.0) / 3.0
+  return pressing.mean(dim=1) + 0.25 * torch.square(extra)
+
+
+def thumb_contact(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """1 while the thumb (the first fingertip sensor) presses."""
+  return (_forces(env, hand)[:, 0] > hand.contact_force).float()
+
+
+def any_contact(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  """(N,) bool: at least one fingertip presses (the contact predicate c of tab:rew-fridge)."""
+  return (_forces(env, hand) > hand.contact_force).any(dim=1)
 
 
 def grasp_force(env: Any, hand: HandObjectCfg, max_force: float = 2.0) -> torch.Tensor:
@@ -133,7 +172,7 @@ def palm_facing(env: Any, hand: HandObjectCfg, target_cos: float = 0.47, std: fl
   pid = env.scene[hand.entity].body_index(hand.palm_body)
   rot = env.sim.xmat[:, pid][:, 0]
   normal = rot @ state.constant(hand.palm_normal, env.device)
-  to_object = state.root_pos_w(env, hand.object) - _palm_pos(env, hand)
+  to_object = object_pos(env, hand) - _palm_pos(env, hand)
   n, t = normal[:, :2], to_object[:, :2]
   cos = (n * t).sum(dim=1) / (torch.linalg.norm(n, dim=1) * torch.linalg.norm(t, dim=1) + 1e-6)
   return torch.exp(-torch.square((cos - target_cos) / std))

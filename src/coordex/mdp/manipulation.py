@@ -17,7 +17,7 @@ from typing import Any
 import torch
 
 from coordex.mdp import state
-from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, rotmat_first_two_columns
+from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, quat_to_rotmat, rotmat_first_two_columns
 
 
 def fingertip_forces(env: Any, sensors: tuple[str, ...]) -> torch.Tensor:
@@ -87,3 +87,21 @@ def _relative_pose(frame_pos: torch.Tensor, frame_quat: torch.Tensor, pos: torch
                    ) -> torch.Tensor:
   inv = quat_conjugate(frame_quat)
   return torch.cat([quat_apply(inv, pos - frame_pos), rotmat_first_two_columns(quat_mul(inv, quat))], dim=1)
+
+
+def site_pose_in(env: Any, entity: str, site: str, frame_entity: str = "robot", frame_body: str | None = None
+                 ) -> torch.Tensor:
+  """(N, 9) the pose of `site` of `entity` (e.g. the fridge's handle point) in the frame of `frame_body` of
+  `frame_entity`, or of that entity's root when frame_body is None: position, then the first two
+  columns of the relative rotation matrix."""
+  sid = env.scene[entity].site_index(site)
+  pos, rot = env.sim.site_xpos[:, sid][:, 0], env.sim.site_xmat[:, sid][:, 0]
+  if frame_body is None:
+    frame_pos, frame_quat = state.root_pos_w(env, frame_entity), state.root_quat_w(env, frame_entity)
+    frame_rot = quat_to_rotmat(frame_quat)
+  else:
+    fid = env.scene[frame_entity].body_index(frame_body)
+    frame_pos, frame_rot = env.sim.xpos[:, fid][:, 0], env.sim.xmat[:, fid][:, 0]
+  rel = frame_rot.transpose(1, 2) @ rot
+  local = (frame_rot.transpose(1, 2) @ (pos - frame_pos)[..., None])[..., 0]
+  return torch.cat([local, rel[:, :, 0], rel[:, :, 1]], dim=1)

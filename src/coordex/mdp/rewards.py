@@ -42,13 +42,20 @@ def flat_orientation_l2(env: Any, entity: str = "robot") -> torch.Tensor:
   return torch.sum(torch.square(state.projected_gravity_b(env, entity)[:, :2]), dim=1)
 
 
-def action_rate_l2(env: Any) -> torch.Tensor:
+def _capped(value: torch.Tensor, max_value: float | None) -> torch.Tensor:
+  return value if max_value is None else value.clamp(max=max_value)
+
+
+def action_rate_l2(env: Any, max_value: float | None = None) -> torch.Tensor:
+  """|a_t - a_t-1|^2 of the policy action, capped at max_value if given."""
   am = env.action_manager
-  return torch.sum(torch.square(am.action - am.prev_action), dim=1)
+  return _capped(torch.sum(torch.square(am.action - am.prev_action), dim=1), max_value)
 
 
-def joint_vel_l2(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
-  return torch.sum(torch.square(state.joint_vel(env, entity, joint_names)), dim=1)
+def joint_vel_l2(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None,
+                 max_value: float | None = None) -> torch.Tensor:
+  """sum q_dot^2 over the joints, capped at max_value if given."""
+  return _capped(torch.sum(torch.square(state.joint_vel(env, entity, joint_names)), dim=1), max_value)
 
 
 def joint_acc_l2(env: Any, entity: str = "robot", joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
@@ -164,18 +171,18 @@ def excess_speed(env: Any, axis: str, limit: float, max_excess: float = 5.0, ent
 
 
 def feet_slip(env: Any, sensors: tuple[str, ...], bodies: tuple[str, ...], threshold: float = 1.0,
-              entity: str = "robot") -> torch.Tensor:
+              entity: str = "robot", max_value: float | None = None) -> torch.Tensor:
   """sum over the feet of 1[contact > threshold N] |v_xy| of the foot: sliding while on the ground.
-  sensors and bodies pair up (one foot each)."""
+  sensors and bodies pair up (one foot each); capped at max_value if given."""
   contact = torch.stack([state.contact_force(env, s) > threshold for s in sensors], dim=1)
   lin, _ = state.body_velocity_w(env, env.scene[entity].body_index(tuple(bodies)))
-  return (contact.float() * torch.linalg.norm(lin[..., :2], dim=-1)).sum(dim=1)
+  return _capped((contact.float() * torch.linalg.norm(lin[..., :2], dim=-1)).sum(dim=1), max_value)
 
 
 class JointTargetRateL2:
   """sum (u_t - u_t-1)^2 over the joint targets of the given action terms (for frozen-prior latent
   actions, the decoded targets: the paper's joint action rate). 0 on an episode's first step.
-  Params: terms (action terms with a `target` tensor)."""
+  Params: terms (action terms with a `target` tensor), max_value (a cap, optional)."""
 
   def __init__(self, env: Any, cfg: Any):
     names = tuple(cfg.params["terms"])
@@ -189,9 +196,9 @@ class JointTargetRateL2:
   def _targets(env: Any, names: tuple[str, ...]) -> torch.Tensor:
     return torch.cat([env.action_manager.terms[n].target for n in names], dim=1)
 
-  def __call__(self, env: Any, terms: tuple[str, ...]) -> torch.Tensor:
+  def __call__(self, env: Any, terms: tuple[str, ...], max_value: float | None = None) -> torch.Tensor:
     target = self._targets(env, tuple(terms))
-    rate = torch.where(self._fresh, 0.0, torch.sum(torch.square(target - self._previous), dim=1))
+    rate = torch.where(self._fresh, 0.0, _capped(torch.sum(torch.square(target - self._previous), dim=1), max_value))
     self._previous.copy_(target)
     self._fresh.fill_(False)
     return rate

@@ -29,6 +29,11 @@ def quat_apply(q_wxyz: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
   return roma.quat_action(to_xyzw(q_wxyz), v, is_normalized=True)
 
 
+def quat_to_rotmat(q_wxyz: torch.Tensor) -> torch.Tensor:
+  """(..., 3, 3) the rotation matrix of a unit quaternion."""
+  return roma.unitquat_to_rotmat(to_xyzw(q_wxyz))
+
+
 def quat_conjugate(q_wxyz: torch.Tensor) -> torch.Tensor:
   return torch.cat([q_wxyz[..., :1], -q_wxyz[..., 1:]], dim=-1)
 

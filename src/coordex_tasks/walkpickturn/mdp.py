@@ -49,11 +49,6 @@ def heading_error(env: Any, target: float, entity: str = "robot") -> torch.Tenso
   return torch.abs(wrap_to_pi(quat_yaw(state.root_quat_w(env, entity)) - target))
 
 
-def _hand_points(env: Any, hand: HandObjectCfg) -> torch.Tensor:
-  """(N, 6, 3) the palm site and the five fingertips."""
-  return torch.cat([hand_object._palm_pos(env, hand)[:, None], hand_object._tip_pos(env, hand)], dim=1)
-
-
 def hand_open_deviation(env: Any, hand: HandObjectCfg, joint_names: tuple[str, ...] | None = None) -> torch.Tensor:
   """(N,) mean |q - q_open| of the finger joints [rad] (q_open: the entity's default pose, the open hand)."""
   q = state.joint_pos(env, hand.entity, joint_names)
@@ -62,7 +57,7 @@ def hand_open_deviation(env: Any, hand: HandObjectCfg, joint_names: tuple[str, .
 
 def hand_prepared(env: Any, hand: HandObjectCfg, gates: StageGateCfg, finger_joints: tuple[str, ...]) -> torch.Tensor:
   """(N,) bool, stage 0's gate: the open hand above the cube, the feet in a stable stance, no table contact."""
-  points = _hand_points(env, hand)
+  points = hand_object.hand_points(env, hand)
   cube = state.root_pos_w(env, hand.object)
   height = points[..., 2].mean(dim=1) - cube[:, 2]
   horizontal = torch.linalg.norm(points[..., :2] - cube[:, None, :2], dim=-1).mean(dim=1)
@@ -125,7 +120,7 @@ def robot_object_distance(env: Any, hand: HandObjectCfg, distance: float = 0.5) 
 def _prep_error(env: Any, hand: HandObjectCfg, height: float) -> torch.Tensor:
   """(N, 3) mean of palm and fingertips minus the preparation point `height` above the cube."""
   target = state.root_pos_w(env, hand.object) + state.constant((0.0, 0.0, height), env.device)
-  return _hand_points(env, hand).mean(dim=1) - target
+  return hand_object.hand_points(env, hand).mean(dim=1) - target
 
 
 def hand_target_pose(env: Any, hand: HandObjectCfg, height: float = 0.10) -> torch.Tensor:
@@ -167,12 +162,6 @@ class KeepHandOpen:
     self._fresh.index_fill_(0, env_ids, True)
 
 
-def hand_object_proximity(env: Any, hand: HandObjectCfg, sharpness: float = 10.0) -> torch.Tensor:
-  """exp(-sharpness * mean distance of palm and fingertips to the cube)."""
-  d = torch.linalg.norm(_hand_points(env, hand) - state.root_pos_w(env, hand.object)[:, None], dim=-1).mean(dim=1)
-  return torch.exp(-sharpness * d)
-
-
 def _lift_gate(env: Any, hand: HandObjectCfg, min_lift: float) -> torch.Tensor:
   return (hand_object.lift(env, hand) > min_lift).float()
 
@@ -180,9 +169,7 @@ def _lift_gate(env: Any, hand: HandObjectCfg, min_lift: float) -> torch.Tensor:
 def lifted_fingertip_contact(env: Any, hand: HandObjectCfg, min_lift: float = 0.01) -> torch.Tensor:
   """[share of pressing fingertips + 0.25 ((n - 2)+ / 3)^2], n of them pressing, while the cube is lifted
   more than min_lift (pressing it on the table pays nothing)."""
-  pressing = (hand_object._forces(env, hand) > hand.contact_force).float()
-  extra = (pressing.sum(dim=1) - 2.0).clamp(min=0.0) / 3.0
-  return (pressing.mean(dim=1) + 0.25 * torch.square(extra)) * _lift_gate(env, hand, min_lift)
+  return hand_object.fingertip_contact_count(env, hand) * _lift_gate(env, hand, min_lift)
 
 
 def lifted_grasp_force(env: Any, hand: HandObjectCfg, tip_force: float = 2.0, min_lift: float = 0.01) -> torch.Tensor:

@@ -67,7 +67,7 @@ from coordex.mdp.hand_object import HandObjectCfg
 from coordex.mdp.latent_action import decoded_action, prior_mean
 from coordex.mdp.metrics import JointTargetRate
 from coordex.mdp.nodemo_rsi import StageCommandCfg
-from coordex.scene import ContactSensorCfg, SceneCfg
+from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
 from coordex.train.agent_cfg import PpoRunnerCfg
 from coordex_tasks.objects import CUBE_SIZE, PICK_TABLE_HEIGHT
@@ -83,11 +83,14 @@ from coordex_tasks.robots import (
   g1_wuji_entity,
 )
 from coordex_tasks.loco_manipulation import (
+  FEET,
+  FOOT_SENSORS,
   TABLE_CONTACT_SENSORS,
   LastActionObs,
   PriorLatentActions,
   grasp_task_sim,
   residual_agent,
+  foot_contact_sensors,
   table_contact_sensors,
 )
 from coordex_tasks.scenes import walkpickturn_scene
@@ -102,8 +105,6 @@ HAND = HandObjectCfg(
 )
 """The WUJI hand and the cube, with WalkPickTurn's grasp predicate (tab:task_success)."""
 
-FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
-FOOT_SENSORS = ("left_foot_contact", "right_foot_contact")
 GATES = StageGateCfg(feet=FEET, table_sensors=TABLE_CONTACT_SENSORS)
 _HAND = {"hand": HAND}
 _GATED = {"hand": HAND, "gates": GATES}
@@ -113,10 +114,8 @@ LEFT_ARM_JOINTS = tuple(j for j in G1_JOINT_NAMES if j.startswith("left_") and (
 
 def walkpickturn_task_scene() -> SceneCfg:
   scene = walkpickturn_scene(g1_wuji_entity(), num_envs=4096)
-  feet = tuple(ContactSensorCfg(name=name, body=f"robot/{body}", other_body="world", other_subtree=False)
-               for name, body in zip(FOOT_SENSORS, FEET))
   scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("cube/body"),
-                           *table_contact_sensors("table/table"), *feet)
+                           *table_contact_sensors("table/table"), *foot_contact_sensors())
   return scene
 
 
@@ -254,7 +253,7 @@ class WalkPickTurnRewards:
   hand_flat: RewardTermCfg = term(RewardTermCfg, func=wpt.hand_flat, weight=-5.0, stages=(0,), params=_HAND)
   keep_hand_open: RewardTermCfg = term(RewardTermCfg, func=wpt.KeepHandOpen, weight=20.0, stages=(0,),
                                        params={**_HAND, "joint_names": WUJI_JOINT_NAMES})
-  hand_object_distance: RewardTermCfg = term(RewardTermCfg, func=wpt.hand_object_proximity, weight=20.0,
+  hand_object_distance: RewardTermCfg = term(RewardTermCfg, func=ho.hand_object_proximity, weight=20.0,
                                              stages=HANDLE, params=_HAND)
   fingertip_contact: RewardTermCfg = term(RewardTermCfg, func=wpt.lifted_fingertip_contact, weight=10.0,
                                           stages=HANDLE, params=_HAND)
