@@ -52,7 +52,7 @@ def _state_tensors(obj, seen=None) -> list[torch.Tensor]:
   return [t for item in items for t in _state_tensors(item, seen)]
 
 
-@pytest.mark.parametrize("task", ["G1Velocity", "BodyTracking", "WalkGrab", "WalkPickTurn"])
+@pytest.mark.parametrize("task", ["G1Velocity", "BodyTracking", "WalkGrab", "WalkPickTurn", "OpenFridge"])
 def test_captured_step_computes_what_the_eager_step_computes(task):
   # Two runs of the same scoring and observing from the same state: once replayed from the graphs,
   # once eagerly. (Comparing two whole rollouts would not work: GPU contact physics sums in an order
