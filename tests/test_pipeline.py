@@ -142,3 +142,16 @@ def test_the_walkgrab_pipeline_runs_end_to_end_on_the_cpu(tmp_path, capsys):
     pipeline_cli.main(["task=WalkGrab", "preset=huge", f"root={root}"])
   with pytest.raises(SystemExit, match="max_minutes"):
     pipeline_cli.main(["task=WalkGrab", "max_minutes=0", f"root={root}"])
+
+
+@pytest.mark.parametrize("task, stage", [("WalkPickTurn", "walkpickturn"), ("OpenFridge", "openfridge")])
+def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task, stage, tmp_path):
+  root = tmp_path / stage
+  pipeline_cli.main([f"task={task}", "preset=tiny", "shipped=all", f"root={root}", "device=cpu"])
+  table = json.loads((root / "stages.json").read_text())
+  states = {r["stage"]: r["state"] for r in table}
+  assert [r["stage"] for r in table][-2:] == [stage, "eval"]
+  assert states[stage] == states["eval"] == "done"
+  assert states["body_prior"] == states["hand_prior"] == "shipped"
+  run = Path(next(r["artifact"] for r in table if r["stage"] == stage))
+  assert json.loads((run / "task.json").read_text())["task"] == task
