@@ -145,3 +145,19 @@ def test_train_then_evaluate_reports_the_door_metrics(tiny_priors, tmp_path):
   assert {"success", "max_door_angle", "final_door_angle", "held_open_s", "backward_distance"} <= set(result.metrics)
   assert result.success_rate == result.metrics["success"] == 0.0
   assert 0.0 <= result.metrics["max_door_angle"] < 5.0  # nobody opened it in 0.5 s
+
+
+def test_a_successful_episode_does_not_pay_the_time_out(env):
+  _restart(env)
+  env.metrics_manager.reset(torch.arange(env.num_envs))
+  _door(env, [math.radians(70.0)] * 2, [0.0, 0.0])
+  for _ in range(DOOR.held_steps):
+    _press(env, [True, False])
+    _rewards(env)
+    env.metrics_manager.compute()
+  assert env.metrics_manager.sums["success"].tolist() == [1.0, 0.0]
+  env.episode_length_buf[:] = env.max_episode_length
+  _press(env, [True, False])
+  r = _rewards(env)
+  assert env.termination_manager.time_outs.all()
+  torch.testing.assert_close(r["time_out"], torch.tensor([0.0, -20.0]))

@@ -128,7 +128,11 @@ def test_lift_and_turn_gates_and_the_nearest_fingertip_grasp(env):
   _settle(env)
   assert wpt.heading_error(env, GATES.target_heading) == pytest.approx(0.2, abs=1e-4)
   assert wpt.stage_gate(env, stages, HAND, GATES, WUJI_JOINT_NAMES).tolist() == [True, True]
-  assert float(wpt.success_reward(env, HAND, GATES)[1]) == 1.0
+  # The success wants the stages done in order: the same held, turned cube counts only past stage 2.
+  term = env.command_manager.terms["stage"]
+  term.stage[:] = torch.tensor([0, 3])
+  assert wpt.success_reward(env, HAND, GATES).tolist() == [0.0, 1.0]
+  term.stage[:] = 0
 
 
 def test_rewards_count_only_in_their_stages_and_past_the_last_as_in_it(env):
@@ -169,23 +173,33 @@ def test_a_stage_entry_pays_the_progress_bonus_once_and_rsi_off_starts_every_epi
     assert env.reward_manager.step_values["stage_progress"].tolist() == [0.0, 0.0]
   finally:
     term.cfg.gate = gate
-  # With stage 1 unlocked and stored, RSI draws it; with rsi off, never.
-  term.fill[1], term.unlocked[1], term.attempts_total[1] = 5, True, 1000.0
-  term.successes[0], term.attempts[0] = 100.0, 100.0  # stage 0 mastered: stage 1 gets most resets
-  torch.manual_seed(0)
-  starts = []
-  for _ in range(10):
-    env._reset_idx(torch.arange(2))
-    starts += term.stage.tolist()
-  assert 1 in starts
-  term.cfg.rsi = False
+  # A stored stage-1 snapshot (this world's own state, moved 0.3 m): RSI writes it back exactly; with
+  # rsi off, every start is stage 0.
+  snapshot_q, snapshot_v = env.sim.qpos[0].clone(), env.sim.qvel[0].clone()
+  snapshot_q[env.scene["robot"].root_qpos_adr] += 0.3
+  saved = {k: getattr(term, k).clone() for k in ("qpos_buffer", "qvel_buffer", "fill", "unlocked", "successes",
+                                                  "attempts", "attempts_total", "consolidating")}
   try:
+    term.qpos_buffer[1, :] = snapshot_q
+    term.qvel_buffer[1, :] = snapshot_v
+    term.fill[1], term.unlocked[1], term.attempts_total[1] = 5, True, 1000.0
+    term.successes[0], term.attempts[0] = 100.0, 100.0  # stage 0 mastered: stage 1 gets most resets (0.59)
+    torch.manual_seed(0)
+    drawn = 0
+    for _ in range(10):
+      env._reset_idx(torch.arange(2))
+      for w in (term.stage == 1).nonzero().squeeze(-1).tolist():
+        torch.testing.assert_close(env.sim.qpos[w], snapshot_q)
+        drawn += 1
+    assert drawn > 0
+    term.cfg.rsi = False
     for _ in range(10):
       env._reset_idx(torch.arange(2))
       assert term.stage.tolist() == [0, 0]
   finally:
     term.cfg.rsi = True
-    term.fill[1], term.unlocked[1] = 0, False
+    for k, v in saved.items():
+      getattr(term, k).copy_(v)
 
 
 def test_staged_rewards_need_a_stage_command_and_real_stages(env):
@@ -198,6 +212,26 @@ def test_staged_rewards_need_a_stage_command_and_real_stages(env):
   bare = SimpleNamespace(num_envs=2, device=env.device, command_manager=SimpleNamespace(terms={}))
   with pytest.raises(ValueError, match="has no stage command"):
     RewardManager(Rewards(), bare)
+
+
+def test_evaluation_starts_every_episode_at_stage_zero(monkeypatch):
+  import coordex.train.evaluate as evaluation
+
+  seen = {}
+
+  class Built(Exception):
+    pass
+
+  def capture(cfg):
+    seen["rsi"] = cfg.commands.stage.rsi
+    raise Built
+
+  monkeypatch.setattr(evaluation, "ManagerBasedRlEnv", capture)
+  cfg = make_task_cfg("WalkPickTurn")
+  assert cfg.commands.stage.rsi
+  with pytest.raises(Built):
+    evaluate(cfg, None, None, episodes=1)
+  assert seen["rsi"] is False and cfg.commands.stage.rsi  # the caller's config is left as it was
 
 
 def test_train_then_evaluate_reports_stages_success_and_drop(tiny_priors, tmp_path):

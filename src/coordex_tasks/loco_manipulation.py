@@ -23,11 +23,20 @@ TABLE_PARTS = {"pelvis": False, "torso_link": False, "left_hip_pitch_link": True
 """Robot parts whose table contact is penalized (True: with their subtree, e.g. the arm with its hand)."""
 TABLE_CONTACT_SENSORS = tuple(f"{body}_table" for body in TABLE_PARTS)
 
+TABLE_PARTS_BUT_RIGHT_HAND = {
+  **{k: v for k, v in TABLE_PARTS.items() if k != "right_shoulder_pitch_link"},
+  **{f"right_{link}_link": False for link in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll",
+                                              "wrist_pitch", "wrist_yaw")},
+}
+"""As TABLE_PARTS, with the right arm's links one by one and without the hand: for a task whose hand
+works on the table top (WalkPickTurn's pick)."""
 
-def table_contact_sensors(table_body: str) -> tuple[ContactSensorCfg, ...]:
-  """One sensor per TABLE_PARTS entry against `table_body` ('<entity>/<body>'), named '<part>_table'."""
+
+def table_contact_sensors(table_body: str, parts: dict[str, bool] | None = None) -> tuple[ContactSensorCfg, ...]:
+  """One sensor per part (default TABLE_PARTS) against `table_body` ('<entity>/<body>'), named '<part>_table'."""
+  parts = TABLE_PARTS if parts is None else parts
   return tuple(ContactSensorCfg(name=f"{body}_table", body=f"robot/{body}", subtree=subtree, other_body=table_body)
-               for body, subtree in TABLE_PARTS.items())
+               for body, subtree in parts.items())
 
 
 FEET = ("left_ankle_roll_link", "right_ankle_roll_link")

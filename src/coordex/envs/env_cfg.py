@@ -45,6 +45,10 @@ class ManagerBasedRlEnvCfg:
   capture_managers: bool = True
   """On cuda, replay the per-step manager work as CUDA graphs (see sim.tensor_graph for what terms
   must then avoid). Off, or on the cpu, every term runs eagerly each step."""
+  eval_overrides: tuple[str, ...] = ()
+  """key=value overrides that evaluation (coordex-eval, the pipeline's eval stage) applies on top of the
+  run's settings: training-only helpers off, e.g. NoDemoRSI's resets into later stages, whose starts
+  would count as the policy's own progress. `eval_overrides=[]` evaluates with them on."""
 
   def __post_init__(self) -> None:
     if self.decimation < 1:

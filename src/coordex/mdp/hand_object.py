@@ -33,8 +33,9 @@ class HandObjectCfg:
   """Site on the palm surface."""
   palm_body: str
   """Body whose frame is the palm's (its `palm_normal` axis points out of the palm)."""
-  rest_height: float = 0.0
-  """Height of the object's origin when it rests where the episode puts it [m] (lift is measured from it)."""
+  rest_height: float | None = None
+  """Height of the object's origin when it rests where the episode puts it [m] (lift is measured from it);
+  a free object (no object_site) needs it."""
   object_site: str | None = None
   """A site of the object that stands for it (the fridge's handle point); None: the object's root (a free
   object). Lift, tilt and speed terms read the root and need a free object."""
@@ -56,19 +57,34 @@ class HandObjectCfg:
     if len(self.tip_sites) != len(self.tip_sensors):
       raise ValueError(f"HandObjectCfg: {len(self.tip_sites)} tip sites but {len(self.tip_sensors)} tip sensors; "
                        "give one sensor per fingertip, thumb first")
+    if self.object_site is None and self.rest_height is None:
+      raise ValueError(f"HandObjectCfg({self.object!r}): a free object needs rest_height, the height of its origin "
+                       "at rest [m], from which lift is measured")
     if self.grasp_distance_reduce not in ("mean", "min"):
       raise ValueError(f"HandObjectCfg: grasp_distance_reduce={self.grasp_distance_reduce!r}; use 'mean' or 'min'")
 
 
 def grasped(env: Any, hand: HandObjectCfg) -> torch.Tensor:
-  """(N,) bool: the paper's grasp predicate."""
-  return manipulation.object_grasped(env, hand.object, hand.tip_sites, hand.tip_sensors, hand.grasp_distance,
-                                     hand.contact_force, hand.min_contacts, hand.entity, hand.grasp_distance_reduce,
-                                     hand.require_thumb)
+  """(N,) bool: the paper's grasp predicate, measured to the object's site when it names one."""
+  if hand.object_site is None:
+    return manipulation.object_grasped(env, hand.object, hand.tip_sites, hand.tip_sensors, hand.grasp_distance,
+                                       hand.contact_force, hand.min_contacts, hand.entity, hand.grasp_distance_reduce,
+                                       hand.require_thumb)
+
+  def compute() -> torch.Tensor:
+    pressing = _forces(env, hand) > hand.contact_force
+    d = torch.linalg.norm(_tip_pos(env, hand) - object_pos(env, hand)[:, None], dim=-1)
+    near = (d.amin(dim=1) if hand.grasp_distance_reduce == "min" else d.mean(dim=1)) < hand.grasp_distance
+    ok = near & (pressing.sum(dim=1) >= hand.min_contacts)
+    return ok & pressing[:, 0] if hand.require_thumb else ok
+
+  return state._cached(env, ("grasped", hand), compute)
 
 
 def lift(env: Any, hand: HandObjectCfg) -> torch.Tensor:
-  """(N,) the object's height above its rest height [m], >= 0."""
+  """(N,) the object's height above its rest height [m], >= 0 (a free object's)."""
+  if hand.rest_height is None:
+    raise ValueError(f"lift of {hand.object!r}: its HandObjectCfg has no rest_height (a fixed object does not lift)")
   return manipulation.object_lift(env, hand.object, hand.rest_height)
 
 

@@ -172,8 +172,9 @@ class StageCommand(CommandTerm):
     passed = cfg.gate(env, self.stage, **cfg.gate_params) & in_range & running
     self.advanced.copy_(passed)
     self.stage += passed.long()
-    self.pending = torch.where(passed, self.stage < cfg.num_stages, self.pending)
-    self.dwell = torch.where(passed, torch.zeros_like(self.dwell), self.dwell)
+    # In place: the observe step is a captured graph, and replays keep using these very tensors.
+    self.pending.copy_(torch.where(passed, self.stage < cfg.num_stages, self.pending))
+    self.dwell.copy_(torch.where(passed, torch.zeros_like(self.dwell), self.dwell))
 
   def _insert(self, capture: torch.Tensor) -> None:
     cfg, sim = self.cfg, self.env.sim

@@ -145,9 +145,17 @@ def termination_flag(env: Any, name: str) -> torch.Tensor:
   return env.termination_manager.term_values[name].float()
 
 
-def time_out_flag(env: Any) -> torch.Tensor:
-  """1 on the step an episode is truncated by a time-out (and neither failed nor succeeded)."""
-  return env.termination_manager.time_outs.float()
+def time_out_flag(env: Any, unless_metric: str | None = None) -> torch.Tensor:
+  """1 on the step an episode is truncated by a time-out (and neither failed nor succeeded). With
+  `unless_metric` (a reduce="last" 0/1 metric such as a task's `success`), not in episodes where that
+  metric read 1 on the step before: a success that does not end the episode is not a time-out failure."""
+  flag = env.termination_manager.time_outs.float()
+  if unless_metric is None:
+    return flag
+  sums = env.metrics_manager.sums
+  if unless_metric not in sums:
+    raise ValueError(f"time_out_flag: unless_metric={unless_metric!r} is not a metric; metrics: {list(sums)}")
+  return flag * (sums[unless_metric] <= 0.0).float()
 
 
 def undesired_contacts(env: Any, sensors: tuple[str, ...], threshold: float = 1.0) -> torch.Tensor:

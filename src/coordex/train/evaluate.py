@@ -8,6 +8,7 @@ per-episode mean. A task's `profiles` are recorded over every step of every runn
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from coordex.envs.registry import TaskCfg
 from coordex.envs.rl_env import ManagerBasedRlEnv
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
 from coordex.managers.profile import ProfileRecorder
+from coordex.train.overrides import apply_overrides
 from coordex.train.play import load_policy
 
 
@@ -47,7 +49,10 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps).
 
   Without a checkpoint every action is zero: the home pose for joint-position actions, the prior
-  mean for a frozen-prior latent action (what a prior does on its own)."""
+  mean for a frozen-prior latent action (what a prior does on its own). The task's `eval_overrides`
+  are applied first."""
+  if cfg.eval_overrides:
+    cfg = apply_overrides(copy.deepcopy(cfg), list(cfg.eval_overrides))
   env = ManagerBasedRlEnv(cfg)
   if checkpoint is None:
     vec_env = RslRlVecEnv(env)

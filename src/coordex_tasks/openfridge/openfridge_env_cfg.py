@@ -23,7 +23,7 @@ silent, the choices are:
 - door open progress and closing use the hinge speed in rad/s, as printed (0.02 rad/s saturates them);
 - hand far from handle: the palm more than 0.6 m from the handle point, which ends the episode
   (at the start it is about 0.4 m);
-- fall: torso tilted past 1 rad or pelvis below 0.45 m;
+- fall: pelvis tilted past 1 rad or below 0.45 m;
 - success does not end the episode: its bonus is paid on every step the condition holds (as in WalkGrab:
   a one-off 1000 x dt would be worth less than holding the door on).
 Placement: the fridge is fixed with the door closed; the robot's start is drawn per episode (x, y +-3 cm,
@@ -209,7 +209,9 @@ class OpenFridgeRewards:
   large_yaw_rate: RewardTermCfg = term(RewardTermCfg, func=mdp.excess_speed, weight=-10.0,
                                        params={"axis": "yaw", "limit": 0.6, "max_excess": 5.0})
   hand_far: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=-20.0, params={"name": "hand_far"})
-  time_out: RewardTermCfg = term(RewardTermCfg, func=mdp.time_out_flag, weight=-20.0)
+  time_out: RewardTermCfg = term(RewardTermCfg, func=mdp.time_out_flag, weight=-20.0,
+                                 params={"unless_metric": "success"})
+  """Not paid by an episode that succeeded (success does not end it, so it always runs into the limit)."""
   fall: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=-10.0, params={"name": "fall"})
 
 

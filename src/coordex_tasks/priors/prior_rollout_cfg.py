@@ -3,7 +3,7 @@ the prior mean is every downstream task's default behaviour).
 
 BodyTracking's env, started from the demonstrations' states (reference-state initialisation), but
 the 29 body joints follow the prior's decoding of its own mean (`actions.body.prior=<prior folder>`)
-and nothing tracks the reference: an episode lasts 10 s and fails only by a fall (torso tilted more
+and nothing tracks the reference: an episode lasts 10 s and fails only by a fall (pelvis tilted more
 than 1 rad, or the pelvis below 0.4 m). The prior reads the `prior` group, whose last-action term is
 the decoded action, as in distillation. Pushes are off.
 

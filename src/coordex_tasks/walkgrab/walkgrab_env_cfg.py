@@ -30,7 +30,7 @@ Where the paper is cut off or silent, the choices are:
 - undesired table contact: six robot parts (pelvis, torso, each leg, each arm with its hand) against
   the table, each counting once above 5 N;
 - drop: the bottle's centre below 0.5 m (off the table) or its axis tilted past 1 rad; fall: the
-  torso tilted past 1 rad or the pelvis below 0.45 m; passed without grasp: the pelvis 0.25 m past the
+  pelvis tilted past 1 rad or below 0.45 m; passed without grasp: the pelvis 0.25 m past the
   bottle without a grasp this episode. Fall, drop and passed-without-grasp end the episode;
 - success does not end it: its bonus is paid on every step the condition holds. Rewards are x dt, so
   a one-off bonus (500 / 60) would be worth less than carrying on holding the bottle, and a policy
@@ -226,7 +226,9 @@ class WalkGrabRewards:
                                       params={"sensors": TABLE_CONTACT_SENSORS, "threshold": 5.0})
   passed_without_grasp: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=-20.0,
                                              params={"name": "passed_without_grasp"})
-  time_out: RewardTermCfg = term(RewardTermCfg, func=mdp.time_out_flag, weight=-20.0)
+  time_out: RewardTermCfg = term(RewardTermCfg, func=mdp.time_out_flag, weight=-20.0,
+                                 params={"unless_metric": "success"})
+  """Not paid by an episode that succeeded (success does not end it, so it always runs into the limit)."""
   fall: RewardTermCfg = term(RewardTermCfg, func=mdp.termination_flag, weight=-10.0, params={"name": "fall"})
   dropped: RewardTermCfg = term(RewardTermCfg, func=ho.DropPenalty, weight=-1.0,
                                 params={**_HAND, "termination": "dropped", "lifted_scale": 5.0})

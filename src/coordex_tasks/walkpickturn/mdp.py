@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 
-from coordex.mdp import hand_object, manipulation, state
+from coordex.mdp import hand_object, manipulation, nodemo_rsi, state
 from coordex.mdp.hand_object import HandObjectCfg
 from coordex.utils.math import quat_yaw, wrap_to_pi
 
@@ -193,24 +193,30 @@ def not_lifted(env: Any, hand: HandObjectCfg, height: float = 0.10) -> torch.Ten
   return 1.0 - (hand_object.lift(env, hand) / height).clamp(0.0, 1.0)
 
 
+def succeeded(env: Any, hand: HandObjectCfg, gates: StageGateCfg, command: str = "stage") -> torch.Tensor:
+  """(N,) bool: the stages done in order (the last gate passed) and the turn still held, cube up in hand."""
+  return nodemo_rsi.stage_complete(env, command) & turned(env, hand, gates)
+
+
 def success_reward(env: Any, hand: HandObjectCfg, gates: StageGateCfg) -> torch.Tensor:
-  """1 on every step the success condition holds: the turn done with the cube grasped and lifted."""
-  return turned(env, hand, gates).float()
+  """1 on every step the success condition holds (see `succeeded`)."""
+  return succeeded(env, hand, gates).float()
 
 
 # -- metrics ------------------------------------------------------------------------------------------------
 
 
 class SucceededBalanced:
-  """The paper's success per episode (reduce="last"): the success condition held at some step and the
-  fall termination (named `fall`) never fired. Params: hand, gates."""
+  """The paper's success per episode (reduce="last"): the last stage was completed (its gate: still
+  holding the lifted cube, facing the target) and the fall termination (named `fall`) never fired.
+  Params: hand, gates."""
 
   def __init__(self, env: Any, cfg: Any):
     self._succeeded = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
     self._fell = torch.zeros_like(self._succeeded)
 
   def __call__(self, env: Any, hand: HandObjectCfg, gates: StageGateCfg) -> torch.Tensor:
-    self._succeeded |= turned(env, hand, gates)
+    self._succeeded |= nodemo_rsi.stage_complete(env)
     self._fell |= env.termination_manager.term_values["fall"]
     return (self._succeeded & ~self._fell).float()
 

@@ -33,10 +33,13 @@ sum is r = sum_i w_i 1[s = i] r_i with w = (1, 1, 1): the paper says only w_i > 
 - the contact and force terms are lift-gated by lift > 1 cm; hold pays 1[grasped] + 1[lift > 1 cm];
   the contact count bonus is OpenFridge's 0.25 ((n - 2)+ / 3)^2; each fingertip force is clipped at 2 N;
 - turn alignment is -|heading error| to the target heading;
-- success does not end the episode: its bonus is paid on every step the condition holds (as in
-  WalkGrab: a one-off 1000 x dt would be worth less than staying in stage 2);
-- fall: torso tilted past 1 rad or pelvis below 0.45 m; the cube off the table (below 0.45 m) ends the
+- success does not end the episode: its bonus is paid on every step past stage 2 that the condition
+  still holds (as in WalkGrab: a one-off 1000 x dt would be worth less than staying in stage 2);
+- table contact: pelvis, torso, legs, the left arm with its hand and the right arm's links, not the
+  right hand, which works on the table top;
+- fall: pelvis tilted past 1 rad or below 0.45 m; the cube off the table (below 0.45 m) ends the
   episode as `dropped`. The evaluation's drop: the cube lifted 5 cm in a grasp, then loose below 5 cm.
+Evaluation starts every episode at stage 0 (`eval_overrides`: NoDemoRSI off).
 Placement: the table is fixed; the robot's start (x +-0.1 m, y +-5 cm, yaw +-0.1 rad) and the cube's
 spot (x, y +-3 cm, any yaw) are drawn per episode.
 
@@ -85,7 +88,7 @@ from coordex_tasks.robots import (
 from coordex_tasks.loco_manipulation import (
   FEET,
   FOOT_SENSORS,
-  TABLE_CONTACT_SENSORS,
+  TABLE_PARTS_BUT_RIGHT_HAND,
   LastActionObs,
   PriorLatentActions,
   grasp_task_sim,
@@ -105,6 +108,7 @@ HAND = HandObjectCfg(
 )
 """The WUJI hand and the cube, with WalkPickTurn's grasp predicate (tab:task_success)."""
 
+TABLE_CONTACT_SENSORS = tuple(f"{body}_table" for body in TABLE_PARTS_BUT_RIGHT_HAND)
 GATES = StageGateCfg(feet=FEET, table_sensors=TABLE_CONTACT_SENSORS)
 _HAND = {"hand": HAND}
 _GATED = {"hand": HAND, "gates": GATES}
@@ -115,7 +119,7 @@ LEFT_ARM_JOINTS = tuple(j for j in G1_JOINT_NAMES if j.startswith("left_") and (
 def walkpickturn_task_scene() -> SceneCfg:
   scene = walkpickturn_scene(g1_wuji_entity(), num_envs=4096)
   scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("cube/body"),
-                           *table_contact_sensors("table/table"), *foot_contact_sensors())
+                           *table_contact_sensors("table/table", TABLE_PARTS_BUT_RIGHT_HAND), *foot_contact_sensors())
   return scene
 
 
@@ -319,3 +323,5 @@ class WalkPickTurnCfg(TaskCfg, task="WalkPickTurn"):
   metrics: WalkPickTurnMetrics = field(default_factory=WalkPickTurnMetrics)
   agent: PpoRunnerCfg = field(default_factory=walkpickturn_agent)
   cpu_num_envs: int = 4
+  eval_overrides: tuple[str, ...] = ("commands.stage.rsi=false",)
+  """Every evaluation episode starts at stage 0: a NoDemoRSI start is not the policy's progress."""
