@@ -3,7 +3,7 @@
 The operator's state machine, per world:
 
     stand     0.5 s still
-    walk      toward the stop point (the pelvis `standoff` behind the cube, in line with it), the
+    walk      toward the stop point (the pelvis `standoff` behind the cube and `side_offset` to its left), the
               speed ramping up over 1 s and down near the stop; the palm rides at its home pose
     settle    the walking command is zero until the pelvis is still (0.5 s at least)
     reach     the palm target moves (bounded speed) to `pregrasp_height` above the grasp pose: palm
@@ -13,7 +13,8 @@ The operator's state machine, per world:
               is corrected by the palm's measured error while the robot stands (closed loop)
     close     the thumb and fingers close over `close_time` (a pinch: thumb on the back face,
               fingers on the front face); lift once a fingertip presses (> 1 N) after settling
-    lift      the palm rises `lift_height` in place over `lift_time`, then rides with the pelvis
+    lift      the palm rises `lift_height` in place over `lift_time`, then is drawn `carry_retract`
+              in toward the body over `ride_time`, riding with the pelvis from then on
     turn      the yaw-rate command turns the robot toward the target heading (yaw pi, away from the
               table), holding the cube; success (tab:task_success) = nearest fingertip within 8 cm
               and one pressing, cube lifted > 0.10 m, heading error < 0.4 rad; the turn goes on to
@@ -26,7 +27,9 @@ closing time.
 How the grasp was found: the floating WUJI hand over the cube on the table (plain MuJoCo, the task's
 physics settings) lifted it 11-12 cm of a 15 cm lift with the palm centre 7.5-8.5 cm behind and 4.5
 cm above the cube's centre, within about -1..+0.5 cm sideways; WalkGrab's side grasp and the power
-grasp from above (thumb and fingers closing on the same face) did not lift it.
+grasp from above (thumb and fingers closing on the same face) did not lift it. On the robot 5 of 20
+attempts succeed (seed 0); most failures drop the cube in the lift, where a hand landing off-centre
+sideways squeezes it out (docs/demonstrations.md).
 """
 
 from __future__ import annotations
@@ -70,20 +73,18 @@ PALM_DOWN_QUAT = np.array([math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0])
 PRESHAPE = {"thumb": (0.05, 0.0, 0.0, 0.0), "fingers": (0.5, 0.0, 0.2, 0.2)}
 """Joints 1-4 of the thumb and of each other finger before the pinch: thumb open, fingers bent at the
 knuckles so their tips point down ahead of the cube."""
-PINCH = {"thumb": (1.6, 0.3, 0.6, 0.6), "fingers": (1.2, 0.0, 0.7, 0.6)}
+PINCH = {"thumb": (1.6, 0.5, 1.3, 1.3), "fingers": (1.4, 0.0, 1.0, 0.9)}
 """The closed pinch's targets (past the contact, so the servos press)."""
 
 
 def _finger_pose(pose: dict[str, tuple[float, ...]]) -> np.ndarray:
   """(20,) WUJI targets in WUJI_JOINT_NAMES order (finger 1, the thumb, first)."""
-  out = np.array([*pose["thumb"], *pose["fingers"] * 4], float)
-  assert out.shape == (len(WUJI_JOINT_NAMES),)
-  return out
+  return np.array([*pose["thumb"], *pose["fingers"] * (len(WUJI_JOINT_NAMES) // 4 - 1)], float)
 
 
 @dataclasses.dataclass
 class WalkPickTurnOperatorCfg:
-  start_x: tuple[float, float] = (0.35, 0.55)
+  start_x: tuple[float, float] = (0.55, 0.7)
   """Robot start x [m]: 0.8-1.0 m of walking to the stop point (the whole clip has to fit in 15 s)."""
   start_y: tuple[float, float] = (-0.05, 0.05)
   start_yaw: tuple[float, float] = (-0.1, 0.1)
@@ -91,7 +92,7 @@ class WalkPickTurnOperatorCfg:
   cube_dy: tuple[float, float] = (-0.03, 0.03)
   cube_yaw_deg: tuple[float, float] = (-10.0, 10.0)
   walk_speed: tuple[float, float] = (0.4, 0.5)
-  turn_rate: tuple[float, float] = (0.5, 0.7)
+  turn_rate: tuple[float, float] = (0.8, 1.0)
   close_time: tuple[float, float] = (0.3, 0.45)
   standoff: float = 0.27
   """Pelvis x behind the cube's centre where the robot stops [m]."""
@@ -103,8 +104,10 @@ class WalkPickTurnOperatorCfg:
   """The hand comes down on the cube from this far above the grasp pose (it rises there first)."""
   descend_speed: float = 0.1
   lift_height: float = 0.15
-  lift_time: float = 0.6
-  ride_time: float = 0.6
+  lift_time: float = 1.2
+  ride_time: float = 0.5
+  """Time to draw the lifted cube `carry_retract` in toward the body before the turn [s]."""
+  carry_retract: float = 0.08
   palm_speed: float = 0.6
   palm_turn_rate: float = 2.5
   correction_gain: float = 0.5
@@ -265,14 +268,17 @@ class WalkPickTurnOperator(Operator):
       elif phase in (LIFT, TURN):
         rel_pos, rel_quat = self.hold_rel[w]
         s_up = min(1.0, in_phase / c.lift_time) if phase == LIFT else 1.0
-        up = np.array([0.0, 0.0, s_up * c.lift_height])
-        goal_pos, goal_quat = from_frame(rel_pos + up, rel_quat, root_pos[w], yaw[w])
+        s_in = min(1.0, max(0.0, in_phase - c.lift_time) / c.ride_time) if phase == LIFT else 1.0
+        # Up where it was picked, then drawn in toward the body: a shorter lever swings less in the turn.
+        offset = np.array([-s_in * c.carry_retract, 0.0, s_up * c.lift_height])
+        goal_pos, goal_quat = from_frame(rel_pos + offset, rel_quat, root_pos[w], yaw[w])
         if phase == LIFT:
           if in_phase >= c.lift_time + c.ride_time:
             self._enter(w, TURN, t)
         else:
           cmd = np.array([0.0, 0.0, p["turn_rate"] if heading_error > c.final_heading else 0.0])
-        if cube[w, 2] < PICK_TABLE_HEIGHT - 0.05 or (in_phase > c.lift_time and not grasped):
+        near = np.linalg.norm(tips[w] - cube[w], axis=1).min() < GRASP_TIP_DISTANCE
+        if cube[w, 2] < PICK_TABLE_HEIGHT - 0.05 or (in_phase > c.lift_time and (not near or lift < 0.05)):
           self._fail(w, t, f"cube dropped in {PHASES[phase]}")
         elif phase == TURN and grasped and lift > SUCCESS_LIFT and heading_error < HEADING_TOLERANCE:
           if not self.success[w]:
