@@ -26,8 +26,9 @@ closing time.
 
 How the grasp was found: the floating WUJI hand over the cube on the table (plain MuJoCo, the task's
 physics settings) lifted it 11-12 cm of a 15 cm lift with the palm centre 7.5-8.5 cm behind and 4.5
-cm above the cube's centre, within about -1..+0.5 cm sideways; WalkGrab's side grasp and the power
-grasp from above (thumb and fingers closing on the same face) did not lift it. On the robot 5 of 20
+cm above the cube's centre, within about -1..+0.5 cm sideways (tests/test_pinch_grasp.py); WalkGrab's
+side grasp did not fit, and the power grasp, which lifts it there too, dropped it on the robot in all
+8 attempts of seed 1 where the pinch succeeded in 2. On the robot 5 of 20
 attempts succeed (seed 0); most failures drop the cube in the lift, where a hand landing off-centre
 sideways squeezes it out (docs/demonstrations.md).
 """
