@@ -8,11 +8,12 @@ from dataclasses import dataclass
 
 from coordex import mdp
 from coordex.managers import ObsGroupCfg, ObsTermCfg, term
-from coordex.mdp.latent_action import LatentPriorActionCfg
+from coordex.mdp import hand_tracking
+from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action
 from coordex.scene import ContactSensorCfg
 from coordex.sim import SimCfg
 from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
-from coordex_tasks.robots import grasp_sim_cfg
+from coordex_tasks.robots import G1_JOINT_NAMES, WUJI_JOINT_NAMES, WUJI_PALM_BODY, grasp_sim_cfg
 
 ACTOR_GROUPS = ("task", "body_prior", "hand_prior", "last_action", "hand_object", "objects", "body_prior_mean",
                 "hand_prior_mean")
@@ -62,6 +63,30 @@ class PriorLatentActions:
 @dataclass
 class LastActionObs(ObsGroupCfg):
   actions: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
+
+
+_BODY_JOINTS = {"joint_names": G1_JOINT_NAMES}
+_FINGERS = {"entity": "robot", "joint_names": WUJI_JOINT_NAMES}
+
+
+@dataclass
+class PriorCriticObs(ObsGroupCfg):
+  """The first terms of the actor's vector, in its order and without noise: the task group's stage and
+  gravity, both priors' inputs and the last action. A task's critic extends it with its hand-object and
+  object terms, then `body_prior_mean` and `hand_prior_mean`, so that it reads the actor's terms in the
+  actor's order (a staged task redeclares `stage`)."""
+
+  stage: ObsTermCfg = term(ObsTermCfg, func=mdp.single_stage_one_hot)
+  projected_gravity: ObsTermCfg = term(ObsTermCfg, func=mdp.projected_gravity)
+  base_ang_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.base_ang_vel, history_length=5)
+  body_joint_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_BODY_JOINTS, history_length=5)
+  body_joint_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_BODY_JOINTS, history_length=5)
+  body_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "body"}, history_length=5)
+  wrist_velocity: ObsTermCfg = term(ObsTermCfg, func=hand_tracking.wrist_velocity_b, params={"body": WUJI_PALM_BODY})
+  finger_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_FINGERS)
+  finger_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_FINGERS)
+  hand_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "hand"})
+  last_action: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
 
 
 def grasp_task_sim() -> SimCfg:

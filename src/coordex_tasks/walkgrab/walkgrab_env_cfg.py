@@ -62,9 +62,9 @@ from coordex.managers import (
   term,
 )
 from coordex.mdp import hand_object as ho
-from coordex.mdp import hand_tracking, manipulation
+from coordex.mdp import manipulation
 from coordex.mdp.hand_object import HandObjectCfg
-from coordex.mdp.latent_action import decoded_action, prior_mean
+from coordex.mdp.latent_action import prior_mean
 from coordex.mdp.metrics import JointTargetRate
 from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
@@ -72,10 +72,8 @@ from coordex.train.agent_cfg import PpoRunnerCfg
 from coordex_tasks.objects import BOTTLE_HEIGHT, SIDE_TABLE_HEIGHT
 from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
 from coordex_tasks.robots import (
-  G1_JOINT_NAMES,
   WUJI_FINGER_NAMES,
   WUJI_FINGERTIP_SITES,
-  WUJI_JOINT_NAMES,
   WUJI_PALM_BODY,
   WUJI_PALM_SITE,
   WUJI_POWER_GRASP,
@@ -83,6 +81,7 @@ from coordex_tasks.robots import (
   g1_wuji_entity,
 )
 from coordex_tasks.loco_manipulation import (
+  PriorCriticObs,
   TABLE_CONTACT_SENSORS,
   LastActionObs,
   PriorLatentActions,
@@ -150,25 +149,10 @@ class ObjectsObs(ObsGroupCfg):
                                 params={"entity": "side_table", "body": "table"}, noise=UniformNoiseCfg(-0.01, 0.01))
 
 
-_BODY_JOINTS = {"joint_names": G1_JOINT_NAMES}
-_FINGERS = {"entity": "robot", "joint_names": WUJI_JOINT_NAMES}
-
-
 @dataclass
-class CriticObs(ObsGroupCfg):
+class CriticObs(PriorCriticObs):
   """The actor's 618 terms in the actor's order, without noise."""
 
-  stage: ObsTermCfg = term(ObsTermCfg, func=mdp.single_stage_one_hot)
-  projected_gravity: ObsTermCfg = term(ObsTermCfg, func=mdp.projected_gravity)
-  base_ang_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.base_ang_vel, history_length=5)
-  body_joint_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_BODY_JOINTS, history_length=5)
-  body_joint_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_BODY_JOINTS, history_length=5)
-  body_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "body"}, history_length=5)
-  wrist_velocity: ObsTermCfg = term(ObsTermCfg, func=hand_tracking.wrist_velocity_b, params={"body": WUJI_PALM_BODY})
-  finger_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_FINGERS)
-  finger_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_FINGERS)
-  hand_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "hand"})
-  last_action: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
   tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors})
   bottle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
                                       params={"entity": "bottle", "body": "body", "frame_body": WUJI_PALM_BODY})

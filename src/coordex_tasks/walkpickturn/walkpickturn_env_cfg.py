@@ -65,9 +65,9 @@ from coordex.managers import (
   term,
 )
 from coordex.mdp import hand_object as ho
-from coordex.mdp import hand_tracking, manipulation, nodemo_rsi
+from coordex.mdp import manipulation, nodemo_rsi
 from coordex.mdp.hand_object import HandObjectCfg
-from coordex.mdp.latent_action import decoded_action, prior_mean
+from coordex.mdp.latent_action import prior_mean
 from coordex.mdp.metrics import JointTargetRate
 from coordex.mdp.nodemo_rsi import StageCommandCfg
 from coordex.scene import SceneCfg
@@ -86,6 +86,7 @@ from coordex_tasks.robots import (
   g1_wuji_entity,
 )
 from coordex_tasks.loco_manipulation import (
+  PriorCriticObs,
   FEET,
   FOOT_SENSORS,
   TABLE_PARTS_BUT_RIGHT_HAND,
@@ -173,25 +174,11 @@ class ObjectsObs(ObsGroupCfg):
   table_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_TABLE, noise=_POSE_NOISE)
 
 
-_BODY_JOINTS = {"joint_names": G1_JOINT_NAMES}
-_FINGERS = {"entity": "robot", "joint_names": WUJI_JOINT_NAMES}
-
-
 @dataclass
-class CriticObs(ObsGroupCfg):
+class CriticObs(PriorCriticObs):
   """The actor's 620 terms in the actor's order, without noise."""
 
   stage: ObsTermCfg = term(ObsTermCfg, func=mdp.generated_commands, params=_STAGE)
-  projected_gravity: ObsTermCfg = term(ObsTermCfg, func=mdp.projected_gravity)
-  base_ang_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.base_ang_vel, history_length=5)
-  body_joint_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_BODY_JOINTS, history_length=5)
-  body_joint_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_BODY_JOINTS, history_length=5)
-  body_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "body"}, history_length=5)
-  wrist_velocity: ObsTermCfg = term(ObsTermCfg, func=hand_tracking.wrist_velocity_b, params={"body": WUJI_PALM_BODY})
-  finger_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_FINGERS)
-  finger_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_FINGERS)
-  hand_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "hand"})
-  last_action: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
   tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors})
   cube_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_CUBE_IN_PALM)
   cube_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_CUBE)
