@@ -39,6 +39,16 @@ def test_compact_round_trip_keeps_weights_within_half_a_step_and_drops_the_optim
         assert torch.equal(got, value), key
 
 
+def test_a_critic_only_compact_keeps_the_actor_exact(tmp_path):
+  saved = _checkpoint()
+  torch.save(saved, tmp_path / "model_12.pt")
+  loaded = read_checkpoint(save_compact(tmp_path / "model_12.pt", tmp_path / "small.pt", only=("critic_state_dict",)))
+  for key, value in saved["actor_state_dict"].items():
+    assert torch.equal(loaded["actor_state_dict"][key], value), key
+  weights = [k for k, v in saved["critic_state_dict"].items() if v.dim() == 2 and v.numel() > 1024]
+  assert weights and all(not torch.equal(loaded["critic_state_dict"][k], saved["critic_state_dict"][k]) for k in weights)
+
+
 def test_compact_of_a_compact_checkpoint_is_stable():
   once = read_checkpoint_from(compact(_checkpoint()))
   twice = read_checkpoint_from(compact(once))

@@ -150,7 +150,7 @@ def test_train_then_evaluate_reports_the_door_metrics(tiny_priors, tmp_path):
 def test_a_successful_episode_does_not_pay_the_time_out(env):
   _restart(env)
   env.metrics_manager.reset(torch.arange(env.num_envs))
-  _door(env, [math.radians(70.0)] * 2, [0.0, 0.0])
+  _door(env, [math.radians(61.0), 0.0], [0.0, 0.0])  # no hand_far: both handles within 0.6 m of the palms
   for _ in range(DOOR.held_steps):
     _press(env, [True, False])
     _rewards(env)

@@ -20,14 +20,15 @@
           stiffness="0.5" springref="0" armature="0.01"/>
         <geom name="panel" type="box" size="0.02 0.29 0.63" pos="-0.02 -0.29 0" mass="5.0"
           rgba="0.82 0.85 0.88 1"/>
-        <geom name="standoff_top" type="box" size="0.025 0.01 0.01" pos="-0.065 -0.53 0.38" mass="0.05"
+        <geom name="standoff_top" type="box" size="0.0325 0.01 0.01" pos="-0.0725 -0.53 0.38" mass="0.05"
           rgba="0.3 0.3 0.32 1"/>
-        <geom name="standoff_bottom" type="box" size="0.025 0.01 0.01" pos="-0.065 -0.53 0.12" mass="0.05"
+        <geom name="standoff_bottom" type="box" size="0.0325 0.01 0.01" pos="-0.0725 -0.53 0.12" mass="0.05"
           rgba="0.3 0.3 0.32 1"/>
-        <!-- 3 cm bar, 30 cm long, 5 cm clear of the door: room for fingers to wrap around it. -->
-        <geom name="handle" type="capsule" size="0.015" fromto="-0.09 -0.53 0.1 -0.09 -0.53 0.4" mass="0.2"
+        <!-- 3 cm bar, 30 cm long, with 5 cm of clear space between it and the door: room for the fingers of a
+             hook grip to pass behind it (with 3.5 cm they cleared bar and door by 4 mm at best). -->
+        <geom name="handle" type="capsule" size="0.015" fromto="-0.105 -0.53 0.1 -0.105 -0.53 0.4" mass="0.2"
           rgba="0.3 0.3 0.32 1"/>
-        <site name="handle_grasp" pos="-0.09 -0.53 0.25" size="0.01" rgba="1 0 0 1" group="5"/>
+        <site name="handle_grasp" pos="-0.105 -0.53 0.25" size="0.01" rgba="1 0 0 1" group="5"/>
       </body>
     </body>
   </worldbody>

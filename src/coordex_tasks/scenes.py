@@ -42,8 +42,8 @@ class OpenFridgeLayout:
 
   robot_xy: tuple[float, float] = (0.0, 0.0)
   """Robot start on the floor [m], facing +x."""
-  fridge_xy: tuple[float, float] = (0.8, 0.0)
-  """Fridge origin [m]: puts the handle 0.40 m ahead of the pelvis and in line with the right palm (y = -0.23)."""
+  fridge_xy: tuple[float, float] = (0.75, 0.05)
+  """Fridge origin [m]: puts the handle 0.34 m ahead of the pelvis and 0.18 m to its right."""
   door_angle: float = 0.0
   """Initial door angle [rad] (0: closed)."""
 

@@ -23,9 +23,10 @@ Fields of a file (T frames, J joints of an entity; quaternions w, x, y, z; world
                                       in the body frame; the recorder rotates it)
 
 Version 2 stores each trajectory field as int32 frame-to-frame differences of round(value / step)
-(the first row holds the first frame): smooth motion then compresses to about half of float32 in
-the .npz, for an error of at most half a step (POSITION_STEP, VELOCITY_STEP: 5 micrometres or
-microradians, 0.05 mm/s), far below what the simulation resolves. Version 1 stored float32 as is.
+(the first row holds the first frame): smooth motion then compresses well in the .npz, for an error
+of at most half a step (POSITION_STEP, VELOCITY_STEP: 0.05 mm or mrad, 5 mm/s or mrad/s), far below
+what tracking resolves (its reward sigmas are centimetres and metres per second). Version 1 stored
+float32 as is.
 
 An entity without a free root (the fridge) has no root_* fields; one without joints (a bottle) has
 J = 0. `load_clip` checks every field and refuses a file with a clear message that names the file
@@ -43,10 +44,12 @@ import numpy as np
 
 FORMAT_VERSION = 2
 READABLE_VERSIONS = (1, 2)
-POSITION_STEP = 1e-5
-"""Quantization step of positions [m], angles [rad] and quaternion components in version 2 files."""
-VELOCITY_STEP = 1e-4
-"""Quantization step of linear [m/s] and angular [rad/s] velocities in version 2 files."""
+POSITION_STEP = 1e-4
+"""Quantization step of positions [m], angles [rad] and quaternion components written to version 2 files
+(each file stores its own steps; files with 1e-5 read the same way)."""
+VELOCITY_STEP = 1e-2
+"""Quantization step of linear [m/s] and angular [rad/s] velocities written to version 2 files. With 1e-5
+and 1e-4 the 20 WalkGrab clips took 3.46 MB, with these 2.17 MB."""
 QUAT_TOLERANCE = 1e-3
 """Largest | |q| - 1 | accepted for a stored quaternion."""
 _ROOT_FIELDS = {"root_pos": 3, "root_quat": 4, "root_lin_vel": 3, "root_ang_vel": 3}

@@ -30,7 +30,11 @@ class OperatorOutput:
 
 
 class Operator(abc.ABC):
-  """A per-task state machine over N worlds. Subclasses keep their per-world state in arrays."""
+  """A per-task state machine over N worlds. Subclasses keep their per-world state in arrays.
+
+  `phases` names the phase numbers; one of them is "failed", which `fail` enters."""
+
+  phases: tuple[str, ...] = ("failed",)
 
   def __init__(self, env: Any, seed: int):
     self.env = env
@@ -45,6 +49,8 @@ class Operator(abc.ABC):
     self.end_step = np.full(self.num_worlds, -1)
     """Last step of the clip (success plus closing frames)."""
     self.phase = np.zeros(self.num_worlds, int)
+    self.phase_start = np.zeros(self.num_worlds, int)
+    """Step at which each world entered its phase."""
     self.failure = [""] * self.num_worlds
     """Why a world's attempt was given up ('' while it goes on or succeeded)."""
 
@@ -58,7 +64,17 @@ class Operator(abc.ABC):
 
   def describe_phases(self) -> tuple[str, ...]:
     """Names of the phase numbers, for logs."""
-    return ()
+    return self.phases
+
+  def enter(self, w: int, phase: int, t: int) -> None:
+    """World w enters `phase` at step t."""
+    self.phase[w] = phase
+    self.phase_start[w] = t
+
+  def fail(self, w: int, t: int, reason: str) -> None:
+    """Give up world w's attempt at step t; `reason` goes into the report."""
+    self.failure[w] = f"{reason} at {t * self.env.step_dt:.2f} s"
+    self.enter(w, self.phases.index("failed"), t)
 
   def meta(self, world: int) -> dict[str, Any]:
     """What this world's attempt drew (speeds, offsets, timings), stored in the clip's meta."""

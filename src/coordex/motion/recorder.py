@@ -171,7 +171,7 @@ def _finish(env, settings: DemoSettings, task: str, seed: int, attempt: int, w: 
   if operator.failure[w]:
     return AttemptResult(attempt, False, False, 0, None, operator.failure[w], meta)
   if not operator.success[w] or not operator.finished[w]:
-    phase = operator.describe_phases()[operator.phase[w]] if operator.describe_phases() else operator.phase[w]
+    phase = operator.describe_phases()[operator.phase[w]]
     return AttemptResult(attempt, False, False, 0, None, f"not done in time (phase {phase})", meta)
   end = int(operator.end_step[w]) + 1
   frames = end + 1

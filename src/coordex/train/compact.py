@@ -27,12 +27,17 @@ class CheckpointError(ValueError):
   """A checkpoint file that cannot be read or is not one coordex-train wrote; the message names it."""
 
 
-def compact(saved: dict[str, Any]) -> dict[str, Any]:
-  """A copy of a coordex-train checkpoint without optimizer state and with int8 weight matrices."""
+def compact(saved: dict[str, Any], only: tuple[str, ...] | None = None) -> dict[str, Any]:
+  """A copy of a coordex-train checkpoint without optimizer state and with int8 weight matrices.
+
+  `only` names the state dicts to quantize (e.g. ("critic_state_dict",): a shipped policy whose actor
+  must act exactly as trained); None quantizes all of them."""
   out: dict[str, Any] = {k: v for k, v in saved.items() if not k.endswith("optimizer_state_dict")}
   quantized: dict[str, dict[str, tuple[torch.Tensor, torch.Tensor]]] = {}
   for name, state in saved.items():
     if not name.endswith("_state_dict") or name.endswith("optimizer_state_dict"):
+      continue
+    if only is not None and name not in only:
       continue
     kept, packed = quantize_state(state)
     out[name] = kept
@@ -80,12 +85,12 @@ def _to(value: Any, device: torch.device) -> Any:
   return value
 
 
-def save_compact(checkpoint: str | Path, out: str | Path) -> Path:
-  """Write the compact form of `checkpoint` to `out` (atomically)."""
+def save_compact(checkpoint: str | Path, out: str | Path, only: tuple[str, ...] | None = None) -> Path:
+  """Write the compact form of `checkpoint` to `out` (atomically); `only` as in `compact`."""
   out = Path(out)
   saved = read_checkpoint(checkpoint)
   out.parent.mkdir(parents=True, exist_ok=True)
   tmp = out.with_name(out.name + ".tmp")
-  torch.save(compact(saved), tmp)
+  torch.save(compact(saved, only), tmp)
   tmp.replace(out)
   return out

@@ -95,6 +95,7 @@ class WalkGrabOperatorCfg:
 
 class WalkGrabOperator(Operator):
   cfg = WalkGrabOperatorCfg()
+  phases = PHASES
 
   def __init__(self, env, seed: int):
     super().__init__(env, seed)
@@ -103,7 +104,6 @@ class WalkGrabOperator(Operator):
     n = self.num_worlds
     self.params = [self._draw(rng) for rng in self.rngs]
     self.phase[:] = STAND
-    self.phase_start = np.zeros(n, int)
     self.palm_target = np.zeros((n, 3))
     self.palm_target_quat = np.tile([1.0, 0, 0, 0], (n, 1))
     self.home_rel = [None] * n
@@ -123,9 +123,6 @@ class WalkGrabOperator(Operator):
       "grasp_speed": u(c.grasp_speed), "grasp_yaw": math.radians(u(c.grasp_yaw_deg)),
       "grasp_height": u(c.grasp_height), "close_time": u(c.close_time),
     }
-
-  def describe_phases(self) -> tuple[str, ...]:
-    return PHASES
 
   def meta(self, world: int) -> dict:
     speeds = self.speed_log[world]
@@ -175,37 +172,37 @@ class WalkGrabOperator(Operator):
       if phase == STAND:
         speed = 0.0
         if time_s >= 0.5:
-          self._enter(w, WALK, t)
+          self.enter(w, WALK, t)
       elif phase == WALK:
         speed *= min(1.0, (time_s - 0.5) / 1.0)
         if bottle[w, 0] - root_pos[w, 0] < c.reach_distance:
-          self._enter(w, REACH, t)
+          self.enter(w, REACH, t)
       if phase in (REACH, APPROACH, CLOSE):
         speed = p["grasp_speed"]
         self.speed_log[w].append(float(self._forward_speed(w, yaw[w])))
         if not upright or not on_table:
-          self._fail(w, t, f"bottle knocked over in {PHASES[phase]} (tip forces {np.round(forces[w], 1).tolist()} N)")
+          self.fail(w, t, f"bottle knocked over in {PHASES[phase]} (tip forces {np.round(forces[w], 1).tolist()} N)")
       if phase == REACH:
         goal_pos, goal_quat = self._grasp_pose(w, bottle[w], c.pregrasp_gap)
         if np.linalg.norm(palm_pos[w] - goal_pos) < 0.02:
           # The grasp pose is fixed here: chasing a bottle the fingers nudge would push it further.
           self.grasp[w] = self._grasp_pose(w, bottle[w], c.grasp_gap)
-          self._enter(w, APPROACH, t)
+          self.enter(w, APPROACH, t)
         elif bottle[w, 0] - root_pos[w, 0] < 0.2:
-          self._fail(w, t, f"pre-grasp not reached ({np.linalg.norm(palm_pos[w] - goal_pos):.3f} m away)")
+          self.fail(w, t, f"pre-grasp not reached ({np.linalg.norm(palm_pos[w] - goal_pos):.3f} m away)")
       elif phase == APPROACH:
         goal_pos, goal_quat = self.grasp[w]
         if np.linalg.norm(palm_pos[w] - goal_pos) < 0.015 or in_phase > 0.35:
-          self._enter(w, CLOSE, t)
+          self.enter(w, CLOSE, t)
       elif phase == CLOSE:
         goal_pos, goal_quat = self.grasp[w]
         k = min(1.0, in_phase / p["close_time"])
         self.fingers[w] = self.read.finger_open + k * (self.closed - self.read.finger_open)
         if k >= 1.0 and gripped and in_phase >= p["close_time"] + 0.15:
           self.hold_rel[w] = to_frame(palm_pos[w], palm_quat[w], root_pos[w], yaw[w])
-          self._enter(w, LIFT, t)
+          self.enter(w, LIFT, t)
         elif in_phase > p["close_time"] + 0.5:
-          self._fail(w, t, f"no grip after closing (tip forces {np.round(forces[w], 1).tolist()} N)")
+          self.fail(w, t, f"no grip after closing (tip forces {np.round(forces[w], 1).tolist()} N)")
       elif phase in (LIFT, CARRY):
         rel_pos, rel_quat = self.hold_rel[w]
         # First straight up where it gripped (world-fixed), then from there to riding with the pelvis,
@@ -221,11 +218,11 @@ class WalkGrabOperator(Operator):
           speed = p["grasp_speed"]
           self.speed_log[w].append(float(self._forward_speed(w, yaw[w])))
           if in_phase >= c.lift_time + c.ride_time:
-            self._enter(w, CARRY, t)
+            self.enter(w, CARRY, t)
         else:
           speed = p["grasp_speed"] + min(1.0, in_phase / 1.0) * (p["walk_speed"] - p["grasp_speed"])
         if bottle[w, 2] < SIDE_TABLE_HEIGHT:
-          self._fail(w, t, f"bottle dropped in {PHASES[phase]}")
+          self.fail(w, t, f"bottle dropped in {PHASES[phase]}")
         grasped = np.linalg.norm(tips[w] - bottle[w], axis=1).mean() < GRASP_TIP_DISTANCE and (
           forces[w, 0] > CONTACT_FORCE and (forces[w] > CONTACT_FORCE).sum() >= 2)
         lifted = bottle[w, 2] - self.bottle_start[w, 2] > SUCCESS_LIFT
@@ -235,10 +232,10 @@ class WalkGrabOperator(Operator):
             self.success_step[w] = t
           if root_pos[w, 0] > c.end_x and (t - self.success_step[w]) * self.dt >= c.tail_s:
             self.end_step[w] = t
-            self._enter(w, DONE, t)
+            self.enter(w, DONE, t)
         elif self.success[w]:  # lost the grip after success: the clip would show a drop
           self.success[w] = False
-          self._fail(w, t, "lost the grip after success")
+          self.fail(w, t, "lost the grip after success")
       if self.phase[w] in (DONE, FAILED):
         self.finished[w] = True
         speed = 0.0
@@ -256,13 +253,6 @@ class WalkGrabOperator(Operator):
     v = self.env.sim.qvel[w, ent.root_dof_adr : ent.root_dof_adr + 2].cpu().numpy()
     return float(v[0] * math.cos(yaw) + v[1] * math.sin(yaw))
 
-  def _fail(self, w: int, t: int, reason: str) -> None:
-    self.failure[w] = f"{reason} at {t * self.dt:.2f} s"
-    self._enter(w, FAILED, t)
-
-  def _enter(self, w: int, phase: int, t: int) -> None:
-    self.phase[w] = phase
-    self.phase_start[w] = t
 
 
 @dataclasses.dataclass

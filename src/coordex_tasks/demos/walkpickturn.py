@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import mujoco
 import numpy as np
 
 from coordex.motion.demo_cfg import DemoCfg
@@ -113,12 +114,15 @@ class WalkPickTurnOperatorCfg:
   palm_turn_rate: float = 2.5
   correction_gain: float = 0.5
   """Share of the palm's measured position error added to its target each step while descending."""
+  max_correction: float = 0.04
+  """Largest correction of the palm target per axis [m]."""
   final_heading: float = 0.15
   tail_s: float = 1.0
 
 
 class WalkPickTurnOperator(Operator):
   cfg = WalkPickTurnOperatorCfg()
+  phases = PHASES
 
   def __init__(self, env, seed: int):
     super().__init__(env, seed)
@@ -127,24 +131,26 @@ class WalkPickTurnOperator(Operator):
     n = self.num_worlds
     self.params = [self._draw(rng) for rng in self.rngs]
     self.phase[:] = STAND
-    self.phase_start = np.zeros(n, int)
     self.palm_target = np.zeros((n, 3))
     self.palm_target_quat = np.tile([1.0, 0, 0, 0], (n, 1))
     self.home_rel = [None] * n
     self.hold_rel = [None] * n
     self.grasp = [None] * n
     self.correction = np.zeros((n, 3))
+    self.hand_yaw = np.zeros(n)
     self.preshape_step = np.full(n, -1)
     self.preshape = _finger_pose(PRESHAPE)
     self.pinch = _finger_pose(PINCH)
     self.fingers = np.tile(self.read.finger_open, (n, 1))
     self.cube_start = np.zeros((n, 3))
     self.site_offset = self._palm_site_offset()
+    self.landing: list[dict[str, list[float]]] = [{} for _ in range(n)]
+    """Per world, in the report: the palm site's offset from its grasp pose relative to the cube (hand heading
+    frame, cm), the palm's tilt from its grasp orientation (degrees) and how far the cube has moved (cm),
+    when the fingers start to close and when the lift starts; and the palm's drift while closing."""
 
   def _palm_site_offset(self) -> np.ndarray:
     """The palm site's position in the palm body's frame."""
-    import mujoco
-
     mjm = self.env.scene.mj_model
     return np.array(mjm.site_pos[mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_SITE, "robot/right_palm")], float)
 
@@ -157,11 +163,17 @@ class WalkPickTurnOperator(Operator):
       "walk_speed": u(c.walk_speed), "turn_rate": u(c.turn_rate), "close_time": u(c.close_time),
     }
 
-  def describe_phases(self) -> tuple[str, ...]:
-    return PHASES
-
   def meta(self, world: int) -> dict:
-    return {"operator": dict(self.params[world])}
+    return {"operator": dict(self.params[world]), "landing": self.landing[world]}
+
+  def _note_landing(self, w: int, key: str, palm_site: np.ndarray, cube: np.ndarray, hand_yaw: float,
+                    palm_quat: np.ndarray) -> None:
+    rel = rotate(yaw_quat(-hand_yaw), palm_site - cube) - np.array(self.cfg.grasp_offset)
+    self.landing[w][key] = [round(float(v) * 100, 2) for v in rel]
+    tilt = np.zeros(3)
+    mujoco.mju_subQuat(tilt, palm_quat, self.grasp[w][1])  # palm = target * exp(tilt), in the palm frame
+    self.landing[w][key + "_tilt_deg"] = [round(math.degrees(float(v)), 1) for v in tilt]
+    self.landing[w][key + "_cube_moved"] = round(float(np.linalg.norm(cube[:2] - self.cube_start[w, :2])) * 100, 2)
 
   def place(self) -> None:
     layout = WalkPickTurnLayout()
@@ -192,6 +204,7 @@ class WalkPickTurnOperator(Operator):
     root_vel = self.env.sim.qvel[:, ent.root_dof_adr : ent.root_dof_adr + 6].cpu().numpy()
     for w in range(n):
       p = self.params[w]
+      palm_site = palm_pos[w] + rotate(palm_quat[w], self.site_offset)
       if self.home_rel[w] is None:
         self.home_rel[w] = to_frame(palm_pos[w], palm_quat[w], root_pos[w], yaw[w])
         self.palm_target[w], self.palm_target_quat[w] = palm_pos[w], palm_quat[w]
@@ -206,7 +219,7 @@ class WalkPickTurnOperator(Operator):
       heading_error = abs(math.remainder(yaw[w] - TARGET_HEADING, 2 * math.pi))
       if phase == STAND:
         if time_s >= 0.5:
-          self._enter(w, WALK, t)
+          self.enter(w, WALK, t)
       elif phase == WALK:
         to_stop = stop - root_pos[w, :2]
         ahead = float(to_stop[0])
@@ -215,17 +228,17 @@ class WalkPickTurnOperator(Operator):
         cmd = np.array([speed if ahead > 0.02 else 0.0, float(np.clip(1.0 * to_stop[1], -0.15, 0.15)),
                         float(np.clip(-1.5 * yaw[w], -0.5, 0.5))])
         if ahead <= 0.02:
-          self._enter(w, SETTLE, t)
+          self.enter(w, SETTLE, t)
       elif phase == SETTLE:
         cmd = np.array([0.0, 0.0, float(np.clip(-1.5 * yaw[w], -0.3, 0.3))])
         still = np.linalg.norm(root_vel[w, :2]) < 0.05 and abs(root_vel[w, 5]) < 0.1
         if in_phase >= 0.5 and still:
-          self._enter(w, REACH, t)
+          self.enter(w, REACH, t)
         elif in_phase > 3.0:
-          self._fail(w, t, "robot did not come to rest")
+          self.fail(w, t, "robot did not come to rest")
       if phase in (REACH, DESCEND, CLOSE):
         if cube[w, 2] < PICK_TABLE_HEIGHT:
-          self._fail(w, t, f"cube fell off the table in {PHASES[phase]}")
+          self.fail(w, t, f"cube fell off the table in {PHASES[phase]}")
       if phase == REACH:
         # Square to the cube: the hand's heading is the cube face direction nearest the robot's.
         hand_yaw = yaw[w] + math.remainder(cube_yaw[w] - yaw[w], math.pi / 2)
@@ -241,31 +254,36 @@ class WalkPickTurnOperator(Operator):
         self.fingers[w] = self.read.finger_open + k * (self.preshape - self.read.finger_open)
         if np.linalg.norm(palm_pos[w] - goal_pos) < 0.015 and k >= 1.0:
           self.grasp[w] = (self._palm_body_target(grasp_site, hand_quat), hand_quat)
+          self.hand_yaw[w] = hand_yaw
           self.correction[w] = 0.0
-          self._enter(w, DESCEND, t)
+          self.enter(w, DESCEND, t)
         elif in_phase > 3.0:
-          self._fail(w, t, f"pre-grasp not reached ({np.linalg.norm(palm_pos[w] - goal_pos):.3f} m away)")
-      elif phase == DESCEND:
+          self.fail(w, t, f"pre-grasp not reached ({np.linalg.norm(palm_pos[w] - goal_pos):.3f} m away)")
+      if phase in (DESCEND, CLOSE):
         grasp_pos, goal_quat = self.grasp[w]
-        # Closed loop while the robot stands: once the target has arrived, add part of the palm's
-        # measured error to it (the servos sag and the IK is not exact).
-        if np.linalg.norm(self.palm_target[w] - (grasp_pos + self.correction[w])) < 0.005:
+        # Closed loop while the robot stands and descends: once the target has arrived, add part of the
+        # palm's measured error to it (the servos sag and the IK is not exact). Feeding back the palm's
+        # drift and tilt while closing as well did not help (docs/demonstrations.md).
+        if phase == DESCEND and np.linalg.norm(self.palm_target[w] - (grasp_pos + self.correction[w])) < 0.005:
           step = c.correction_gain * (grasp_pos - palm_pos[w])
-          self.correction[w] = np.clip(self.correction[w] + step, -0.03, 0.03)
+          self.correction[w] = np.clip(self.correction[w] + step, -c.max_correction, c.max_correction)
         goal_pos = grasp_pos + self.correction[w]
+      if phase == DESCEND:
         err = np.linalg.norm(palm_pos[w] - grasp_pos)
         if (err < 0.004 and in_phase > 0.6) or in_phase > 2.0:
-          self._enter(w, CLOSE, t)
+          self._note_landing(w, "close", palm_site, cube[w], self.hand_yaw[w], palm_quat[w])
+          self.enter(w, CLOSE, t)
       elif phase == CLOSE:
-        grasp_pos, goal_quat = self.grasp[w]
-        goal_pos = grasp_pos + self.correction[w]
         k = min(1.0, in_phase / p["close_time"])
         self.fingers[w] = self.preshape + k * (self.pinch - self.preshape)
         if k >= 1.0 and in_phase >= p["close_time"] + 0.2 and pressing:
           self.hold_rel[w] = to_frame(self.palm_target[w], self.palm_target_quat[w], root_pos[w], yaw[w])
-          self._enter(w, LIFT, t)
+          self._note_landing(w, "lift", palm_site, cube[w], self.hand_yaw[w], palm_quat[w])
+          drift = rotate(yaw_quat(-self.hand_yaw[w]), palm_pos[w] - self.grasp[w][0])
+          self.landing[w]["lift_palm_drift"] = [round(float(v) * 100, 2) for v in drift]
+          self.enter(w, LIFT, t)
         elif in_phase > p["close_time"] + 0.6:
-          self._fail(w, t, f"no contact after closing (tip forces {np.round(forces[w], 1).tolist()} N)")
+          self.fail(w, t, f"no contact after closing (tip forces {np.round(forces[w], 1).tolist()} N)")
       elif phase in (LIFT, TURN):
         rel_pos, rel_quat = self.hold_rel[w]
         s_up = min(1.0, in_phase / c.lift_time) if phase == LIFT else 1.0
@@ -275,22 +293,22 @@ class WalkPickTurnOperator(Operator):
         goal_pos, goal_quat = from_frame(rel_pos + offset, rel_quat, root_pos[w], yaw[w])
         if phase == LIFT:
           if in_phase >= c.lift_time + c.ride_time:
-            self._enter(w, TURN, t)
+            self.enter(w, TURN, t)
         else:
           cmd = np.array([0.0, 0.0, p["turn_rate"] if heading_error > c.final_heading else 0.0])
         near = np.linalg.norm(tips[w] - cube[w], axis=1).min() < GRASP_TIP_DISTANCE
         if cube[w, 2] < PICK_TABLE_HEIGHT - 0.05 or (in_phase > c.lift_time and (not near or lift < 0.05)):
-          self._fail(w, t, f"cube dropped in {PHASES[phase]}")
+          self.fail(w, t, f"cube dropped in {PHASES[phase]}")
         elif phase == TURN and grasped and lift > SUCCESS_LIFT and heading_error < HEADING_TOLERANCE:
           if not self.success[w]:
             self.success[w] = True
             self.success_step[w] = t
           if heading_error <= c.final_heading and (t - self.success_step[w]) * self.dt >= c.tail_s:
             self.end_step[w] = t
-            self._enter(w, DONE, t)
+            self.enter(w, DONE, t)
         elif self.success[w]:
           self.success[w] = False
-          self._fail(w, t, "lost the cube after success")
+          self.fail(w, t, "lost the cube after success")
       if self.phase[w] in (DONE, FAILED):
         self.finished[w] = True
         cmd = np.zeros(3)
@@ -301,13 +319,6 @@ class WalkPickTurnOperator(Operator):
     return OperatorOutput(base_velocity=vel, palm_pos=self.palm_target.copy(),
                           palm_quat=self.palm_target_quat.copy(), fingers=self.fingers.copy())
 
-  def _fail(self, w: int, t: int, reason: str) -> None:
-    self.failure[w] = f"{reason} at {t * self.dt:.2f} s"
-    self._enter(w, FAILED, t)
-
-  def _enter(self, w: int, phase: int, t: int) -> None:
-    self.phase[w] = phase
-    self.phase_start[w] = t
 
 
 @dataclasses.dataclass

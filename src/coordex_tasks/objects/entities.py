@@ -44,7 +44,7 @@ FRIDGE_HALF_EXTENTS = (0.3, 0.3, 0.65)
 """Half sizes (x, y, z) of the fridge cabinet [m]; the door adds 4.5 cm in front (-x)."""
 FRIDGE_DOOR_RANGE = (0.0, math.radians(110.0))
 """Hinge range of the fridge door [rad]: 0 closed, positive open."""
-FRIDGE_HANDLE_OFFSET = (-0.395, -0.23, 0.90)
+FRIDGE_HANDLE_OFFSET = (-0.41, -0.23, 0.90)
 """Handle grasp point relative to the fridge origin with the door closed [m]."""
 
 
