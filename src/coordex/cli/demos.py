@@ -124,8 +124,9 @@ def _play(path: Path, video: str | None, frames: str | None) -> None:
   from coordex.motion.render import clip_frames
   from coordex.scene import Scene
 
-  scene = Scene(make_demo_cfg(task).env_cfg(1).scene, torch.device("cpu"))
-  images = list(clip_frames(clip, scene, every=2))
+  demo = make_demo_cfg(task)
+  scene = Scene(demo.env_cfg(1).scene, torch.device("cpu"))
+  images = list(clip_frames(clip, scene, every=2, azimuth=demo.view_azimuth))
   if video:
     imageio.mimwrite(video, images, fps=clip.fps // 2, codec="libx264", quality=7)
     print(f"wrote {video} ({len(images)} frames at {clip.fps // 2} fps)")

@@ -21,6 +21,9 @@ class DemoCfg(abc.ABC):
   """Run folder of the leg controller, relative to the assets folder (or an absolute path)."""
   num_worlds: int = 10
   """Worlds recorded side by side (a set is reproduced with the same num_worlds, seed and num)."""
+  view_azimuth: float = 135.0
+  """Azimuth of the camera that `coordex-demos play=` renders clips with [deg]: 135 sees the robot from
+  its front right."""
 
   demo_name = ""  # set by registration
 

@@ -11,8 +11,9 @@ from coordex.motion.clip import MotionClip, MotionFormatError
 
 
 def clip_frames(clip: MotionClip, scene, every: int = 2, width: int = 640, height: int = 480,
-                distance: float = 2.4) -> Iterator[np.ndarray]:
-  """RGB frames of every `every`-th clip frame in `scene` (a coordex Scene that holds the clip's entities)."""
+                distance: float = 2.4, azimuth: float = 135.0) -> Iterator[np.ndarray]:
+  """RGB frames of every `every`-th clip frame in `scene` (a coordex Scene that holds the clip's entities),
+  seen by a camera tracking the robot from `azimuth` degrees (MuJoCo's convention), 15 degrees above."""
   model = scene.mj_model
   data = mujoco.MjData(model)
   writers = []
@@ -28,7 +29,7 @@ def clip_frames(clip: MotionClip, scene, every: int = 2, width: int = 640, heigh
   camera = mujoco.MjvCamera()
   camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
   camera.trackbodyid = scene["robot"].root_body_id
-  camera.distance, camera.azimuth, camera.elevation = distance, 135.0, -15.0
+  camera.distance, camera.azimuth, camera.elevation = distance, azimuth, -15.0
   try:
     for t in range(0, clip.num_frames, every):
       data.qpos[:] = scene.default_qpos.cpu().numpy()

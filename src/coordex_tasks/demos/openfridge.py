@@ -334,6 +334,9 @@ class OpenFridgeOperator(Operator):
 class OpenFridgeDemoCfg(DemoCfg, demo="OpenFridge"):
   """Hook the fridge handle, step back pulling the door past 60 degrees, hold it."""
 
+  view_azimuth: float = 95.0
+  """From the robot's right: from the front right the fridge hides it."""
+
   def env_cfg(self, num_envs: int):
     scene = openfridge_scene(g1_wuji_entity(), num_envs)
     return recording_env_cfg(scene, "fridge/door", num_envs, episode_length_s=20.0)
