@@ -150,8 +150,14 @@ def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task,
   pipeline_cli.main([f"task={task}", "preset=tiny", "shipped=all", f"root={root}", "device=cpu"])
   table = json.loads((root / "stages.json").read_text())
   states = {r["stage"]: r["state"] for r in table}
+  artifacts = {r["stage"]: r["artifact"] for r in table}
   assert [r["stage"] for r in table][-2:] == [stage, "eval"]
   assert states[stage] == states["eval"] == "done"
-  assert states["body_prior"] == states["hand_prior"] == "shipped"
+  assert states["hand_prior"] == "shipped"
+  if task == "OpenFridge":  # its own demonstrations; its body teacher and prior are not shipped, so they train
+    assert Path(artifacts["demos"]).name == "openfridge"
+    assert states["body_teacher"] == states["body_prior"] == "done"
+  else:
+    assert states["body_prior"] == "shipped"
   run = Path(next(r["artifact"] for r in table if r["stage"] == stage))
   assert json.loads((run / "task.json").read_text())["task"] == task

@@ -2,9 +2,10 @@
 
 WalkGrab: the leg controller walks the scripted operator's demonstrations; the body teacher tracks
 them and the hand teacher tracks the hand library made from them; both are distilled into priors;
-WalkGrab trains on the frozen priors and is evaluated as in the paper. WalkPickTurn and OpenFridge
-run the same chain (their own demonstrations are not recorded yet, so they use the WalkGrab body
-prior, as their task configs do) and end with their own task. The shipped leg controller
+WalkGrab trains on the frozen priors and is evaluated as in the paper. OpenFridge runs the same chain
+on its own demonstrations (the paper's task-specific body prior; no OpenFridge teacher or prior is
+shipped, so those two stages always train). WalkPickTurn's demonstrations are not shipped yet, so its
+chain uses WalkGrab's, as its task config's default body prior does. The shipped leg controller
 and demonstrations stand in for stage 1 by default (`shipped=`), and the shipped teachers and priors
 can stand in for theirs. The "tiny" preset runs every stage with a few worlds and iterations on the
 CPU (the chain CI runs end to end).
@@ -22,31 +23,34 @@ def _tiny(*names: str) -> dict[str, tuple[str, ...]]:
   return {name: _TINY for name in names}
 
 
-def _prior_stages() -> tuple:
-  """Stage 1 to 4: leg controller, demonstrations, hand library, both teachers, both priors."""
+def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab") -> tuple:
+  """Stage 1 to 4: leg controller, demonstrations, hand library, both teachers, both priors. `demo` names
+  the demonstrations the body teacher and prior learn from; `body` the shipped body teacher and prior
+  made from them (policies/body_tracking_<body>, priors/body_<body>), None where none is shipped."""
   return (
     TrainStage("leg_controller", task="G1WujiVelocity", init="policies/g1_velocity",
                shipped="policies/g1_wuji_velocity"),
-    DemosStage("demos", demo="WalkGrab", num=50, seed=0, leg_policy="{leg_controller}", shipped="demos/walkgrab"),
+    DemosStage("demos", demo=demo, num=50, seed=0, leg_policy="{leg_controller}", shipped=f"demos/{demo.lower()}"),
     HandLibraryStage("hand_library", source="{demos}", build=build_hand_library),
     TrainStage("body_teacher", task="BodyTracking", overrides=("commands.motion.motions={demos}",),
-               shipped="policies/body_tracking_walkgrab"),
+               shipped=body and f"policies/body_tracking_{body}"),
     TrainStage("hand_teacher", task="HandTracking", overrides=("commands.motion.motions={hand_library}",),
                shipped="policies/hand_tracking_wuji"),
     TrainStage("body_prior", task="BodyPrior",
                overrides=("commands.motion.motions={demos}", "agent.teacher={body_teacher}"),
-               shipped="priors/body_walkgrab"),
+               shipped=body and f"priors/body_{body}"),
     TrainStage("hand_prior", task="HandPrior",
                overrides=("commands.motion.motions={hand_library}", "agent.teacher={hand_teacher}"),
                shipped="priors/hand_wuji"),
   )
 
 
-def _task_pipeline(task: str, stage: str) -> PipelineCfg:
-  """The prior stages, then `task` on the frozen priors (stage `stage`) and its 50,000-episode evaluation."""
+def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | None = "walkgrab") -> PipelineCfg:
+  """The prior stages (`_prior_stages(demo, body)`), then `task` on the frozen priors (stage `stage`) and its
+  50,000-episode evaluation."""
   return PipelineCfg(
     stages=(
-      *_prior_stages(),
+      *_prior_stages(demo, body),
       TrainStage(stage, task=task,
                  overrides=("actions.body.prior={body_prior}/prior", "actions.hand.prior={hand_prior}/prior")),
       EvalStage("eval", checkpoint=f"{{{stage}}}", episodes=50000, overrides=("scene.num_envs=10000",)),
@@ -70,7 +74,7 @@ def walkpickturn_pipeline() -> PipelineCfg:
 
 
 def openfridge_pipeline() -> PipelineCfg:
-  return _task_pipeline("OpenFridge", "openfridge")
+  return _task_pipeline("OpenFridge", "openfridge", demo="OpenFridge", body=None)
 
 
 register_pipeline("WalkGrab", walkgrab_pipeline)
