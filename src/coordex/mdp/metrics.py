@@ -30,3 +30,27 @@ class JointTargetRate:
 
   def reset(self, env_ids: torch.Tensor) -> None:
     self._fresh.index_fill_(0, env_ids, True)
+
+
+class SucceededWithoutFall:
+  """The paper's success per episode (reduce="last"): `condition` held at some step of the episode and the
+  termination named `fall` never fired. Params: condition (a function of (env, **its params) returning
+  (N,) bool or 0/1, or a class term, instantiated here once with (env, cfg)), fall, and the condition's
+  own params."""
+
+  def __init__(self, env: Any, cfg: Any):
+    condition = cfg.params["condition"]
+    self._condition = condition(env, cfg) if isinstance(condition, type) else condition
+    self._succeeded = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+    self._fell = torch.zeros_like(self._succeeded)
+
+  def __call__(self, env: Any, condition: Any, fall: str = "fall", **params: Any) -> torch.Tensor:
+    self._succeeded |= self._condition(env, **params).bool()
+    self._fell |= env.termination_manager.term_values[fall]
+    return (self._succeeded & ~self._fell).float()
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self._succeeded.index_fill_(0, env_ids, False)
+    self._fell.index_fill_(0, env_ids, False)
+    if hasattr(self._condition, "reset"):
+      self._condition.reset(env_ids)

@@ -85,26 +85,6 @@ class SuccessReward(HeldOpen):
     return self.succeeded(env, hand, door).float()
 
 
-class SucceededBalanced(HeldOpen):
-  """The paper's success per episode (reduce="last"): the condition held at some step and the fall
-  termination (named `fall`) never fired. Params: hand, door."""
-
-  def __init__(self, env: Any, cfg: Any):
-    super().__init__(env, cfg)
-    self._succeeded = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
-    self._fell = torch.zeros_like(self._succeeded)
-
-  def __call__(self, env: Any, hand: HandObjectCfg, door: DoorCfg) -> torch.Tensor:
-    self._succeeded |= self.succeeded(env, hand, door)
-    self._fell |= env.termination_manager.term_values["fall"]
-    return (self._succeeded & ~self._fell).float()
-
-  def reset(self, env_ids: torch.Tensor) -> None:
-    super().reset(env_ids)
-    self._succeeded.index_fill_(0, env_ids, False)
-    self._fell.index_fill_(0, env_ids, False)
-
-
 class HeldOpenSeconds(HeldOpen):
   """The held-open time so far [s] (reduce="last": the episode's). Params: hand, door."""
 

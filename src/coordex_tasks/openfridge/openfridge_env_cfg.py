@@ -53,7 +53,7 @@ from coordex.mdp import hand_object as ho
 from coordex.mdp import manipulation
 from coordex.mdp.hand_object import HandObjectCfg
 from coordex.mdp.latent_action import prior_mean
-from coordex.mdp.metrics import JointTargetRate
+from coordex.mdp.metrics import JointTargetRate, SucceededWithoutFall
 from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
 from coordex.train.agent_cfg import PpoRunnerCfg
@@ -214,7 +214,8 @@ class OpenFridgeEvents:
 
 @dataclass
 class OpenFridgeMetrics:
-  success: MetricTermCfg = term(MetricTermCfg, func=fridge.SucceededBalanced, reduce="last", params=_DOOR)
+  success: MetricTermCfg = term(MetricTermCfg, func=SucceededWithoutFall, reduce="last",
+                                params={"condition": fridge.SuccessReward, **_DOOR})
   """The success condition held at some step and the robot never fell (the paper's success)."""
   max_door_angle: MetricTermCfg = term(MetricTermCfg, func=fridge.door_angle_deg, reduce="max", params={"door": DOOR})
   """[deg]"""

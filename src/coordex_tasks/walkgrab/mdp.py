@@ -39,24 +39,6 @@ def success_reward(env: Any, hand: HandObjectCfg, x: float = 2.0, min_lift: floa
   return walkgrab_success(env, hand, x, min_lift).float()
 
 
-class SucceededBalanced:
-  """The paper's success per episode (reduce="last"): the success condition held at some step, and the
-  robot did not fall (the fall termination named `fall` never fired). Params: hand, x, min_lift."""
-
-  def __init__(self, env: Any, cfg: Any):
-    self._succeeded = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
-    self._fell = torch.zeros_like(self._succeeded)
-
-  def __call__(self, env: Any, hand: HandObjectCfg, x: float = 2.0, min_lift: float = 0.02) -> torch.Tensor:
-    self._succeeded |= walkgrab_success(env, hand, x, min_lift)
-    self._fell |= env.termination_manager.term_values["fall"]
-    return (self._succeeded & ~self._fell).float()
-
-  def reset(self, env_ids: torch.Tensor) -> None:
-    self._succeeded.index_fill_(0, env_ids, False)
-    self._fell.index_fill_(0, env_ids, False)
-
-
 def stopped_near_object(env: Any, hand: HandObjectCfg, speed: float = 0.1, distance: float = 0.5) -> torch.Tensor:
   """1 while the robot's forward speed (base frame) is below `speed` with its root within `distance` of the
   object along x and the object not grasped: stopping to grasp (the paper's Stop, with reduce="max"), not

@@ -65,7 +65,7 @@ from coordex.mdp import hand_object as ho
 from coordex.mdp import manipulation
 from coordex.mdp.hand_object import HandObjectCfg
 from coordex.mdp.latent_action import prior_mean
-from coordex.mdp.metrics import JointTargetRate
+from coordex.mdp.metrics import JointTargetRate, SucceededWithoutFall
 from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
 from coordex.train.agent_cfg import PpoRunnerCfg
@@ -241,8 +241,9 @@ class WalkGrabEvents:
 class WalkGrabMetrics:
   """Per episode; "max" metrics say whether it ever happened (the paper's Reach, Grasp, Stop)."""
 
-  success: MetricTermCfg = term(MetricTermCfg, func=walkgrab.SucceededBalanced, reduce="last",
-                                params={**_HAND, "x": SUCCESS_X, "min_lift": SUCCESS_LIFT})
+  success: MetricTermCfg = term(MetricTermCfg, func=SucceededWithoutFall, reduce="last",
+                                params={"condition": walkgrab.walkgrab_success, **_HAND, "x": SUCCESS_X,
+                                        "min_lift": SUCCESS_LIFT})
   """The success condition held at some step and the robot never fell (the paper's success)."""
   reach: MetricTermCfg = term(MetricTermCfg, func=ho.palm_reached, reduce="max", params={**_HAND, "distance": 0.10})
   grasp: MetricTermCfg = term(MetricTermCfg, func=ho.lifted_grasp_indicator, reduce="max",

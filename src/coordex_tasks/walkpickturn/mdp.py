@@ -206,25 +206,6 @@ def success_reward(env: Any, hand: HandObjectCfg, gates: StageGateCfg) -> torch.
 # -- metrics ------------------------------------------------------------------------------------------------
 
 
-class SucceededBalanced:
-  """The paper's success per episode (reduce="last"): the last stage was completed (its gate: still
-  holding the lifted cube, facing the target) and the fall termination (named `fall`) never fired.
-  Params: hand, gates."""
-
-  def __init__(self, env: Any, cfg: Any):
-    self._succeeded = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
-    self._fell = torch.zeros_like(self._succeeded)
-
-  def __call__(self, env: Any, hand: HandObjectCfg, gates: StageGateCfg) -> torch.Tensor:
-    self._succeeded |= nodemo_rsi.stage_complete(env)
-    self._fell |= env.termination_manager.term_values["fall"]
-    return (self._succeeded & ~self._fell).float()
-
-  def reset(self, env_ids: torch.Tensor) -> None:
-    self._succeeded.index_fill_(0, env_ids, False)
-    self._fell.index_fill_(0, env_ids, False)
-
-
 class DroppedAfterLift:
   """1 once the cube, after being lifted more than `min_lift` in a grasp this episode, is out of the
   hand (not grasped) and below `min_lift` again, or fell off the table (reduce="max": the paper's drop).

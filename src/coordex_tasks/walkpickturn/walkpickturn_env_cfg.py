@@ -68,7 +68,7 @@ from coordex.mdp import hand_object as ho
 from coordex.mdp import manipulation, nodemo_rsi
 from coordex.mdp.hand_object import HandObjectCfg
 from coordex.mdp.latent_action import prior_mean
-from coordex.mdp.metrics import JointTargetRate
+from coordex.mdp.metrics import JointTargetRate, SucceededWithoutFall
 from coordex.mdp.nodemo_rsi import StageCommandCfg
 from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
@@ -277,7 +277,8 @@ class WalkPickTurnEvents:
 
 @dataclass
 class WalkPickTurnMetrics:
-  success: MetricTermCfg = term(MetricTermCfg, func=wpt.SucceededBalanced, reduce="last", params=_GATED)
+  success: MetricTermCfg = term(MetricTermCfg, func=SucceededWithoutFall, reduce="last",
+                                params={"condition": nodemo_rsi.stage_complete})
   """The success condition held at some step and the robot never fell (the paper's success)."""
   max_stage: MetricTermCfg = term(MetricTermCfg, func=nodemo_rsi.current_stage, reduce="max")
   """The furthest stage reached (3: succeeded)."""
