@@ -8,6 +8,7 @@ demonstrations show the nominal robot; the operator randomizes the layout itself
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import math
 from typing import Any
@@ -16,6 +17,7 @@ import mujoco
 import numpy as np
 
 from coordex.motion.ik import ArmIkCfg
+from coordex.motion.operator import Operator, OperatorOutput
 from coordex.scene import SceneCfg
 from coordex.scene.names import resolve_values
 from coordex_tasks.robots import (
@@ -152,3 +154,34 @@ def slerp_toward(current: np.ndarray, goal: np.ndarray, max_angle: float) -> np.
   out = current.copy()
   mujoco.mju_quatIntegrate(out, diff / angle, max_angle)
   return out / np.linalg.norm(out)
+
+
+class PalmOperator(Operator):
+  """What the task operators share: world reads, one draw of the attempt's randomness per world (`_draw`,
+  in the constructor, so a seed gives the same attempts), and the palm and finger targets they move.
+  Subclasses set `cfg` (with a `palm_turn_rate`) and `phases`."""
+
+  cfg: Any
+
+  def __init__(self, env: Any, seed: int):
+    super().__init__(env, seed)
+    self.read = WorldReader(env)
+    self.dt = env.step_dt
+    n = self.num_worlds
+    self.params = [self._draw(rng) for rng in self.rngs]
+    self.palm_target = np.zeros((n, 3))
+    self.palm_target_quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    self.fingers = np.tile(self.read.finger_open, (n, 1))
+
+  @abc.abstractmethod
+  def _draw(self, rng: np.random.Generator) -> dict[str, float]:
+    """This world's attempt: start pose, placements, speeds, timings."""
+
+  def move_palm(self, w: int, goal_pos: np.ndarray, goal_quat: np.ndarray, speed: float) -> None:
+    """Move world w's palm target toward the goal pose at `speed` [m/s] and the config's turn rate."""
+    self.palm_target[w] = step_toward(self.palm_target[w], goal_pos, speed * self.dt)
+    self.palm_target_quat[w] = slerp_toward(self.palm_target_quat[w], goal_quat, self.cfg.palm_turn_rate * self.dt)
+
+  def output(self, base_velocity: np.ndarray) -> OperatorOutput:
+    return OperatorOutput(base_velocity=base_velocity, palm_pos=self.palm_target.copy(),
+                          palm_quat=self.palm_target_quat.copy(), fingers=self.fingers.copy())

@@ -38,17 +38,16 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import mujoco
 import numpy as np
 
 from coordex.motion.demo_cfg import DemoCfg
-from coordex.motion.operator import Operator, OperatorOutput
+from coordex.motion.operator import OperatorOutput
 from coordex.motion.recorder import DemoSettings
 from coordex_tasks.demos.common import (
-  WorldReader,
+  PalmOperator,
   recording_env_cfg,
   right_arm_ik,
-  slerp_toward,
-  step_toward,
   yaw_of,
   yaw_quat,
 )
@@ -81,8 +80,6 @@ HOOK_CLOSED = {"thumb": (0.05, 0.0, 0.0, 0.0), "fingers": (1.4, 0.0, 1.2, 1.1)}
 
 def _hook_frame() -> tuple[np.ndarray, np.ndarray]:
   """The hook's palm orientation (w, x, y, z) and the palm body's offset from the handle point (world, door closed)."""
-  import mujoco
-
   base = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # columns: palm x, y, z in the world
   c, s = math.cos(HOOK_ROLL), math.sin(HOOK_ROLL)
   rot = base @ np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
@@ -143,19 +140,13 @@ class OpenFridgeOperatorCfg:
   tail_s: float = 1.5
 
 
-class OpenFridgeOperator(Operator):
+class OpenFridgeOperator(PalmOperator):
   cfg = OpenFridgeOperatorCfg()
   phases = PHASES
 
   def __init__(self, env, seed: int):
     super().__init__(env, seed)
-    self.read = WorldReader(env)
-    self.dt = env.step_dt
     n = self.num_worlds
-    self.params = [self._draw(rng) for rng in self.rngs]
-    self.phase[:] = STAND
-    self.palm_target = np.zeros((n, 3))
-    self.palm_target_quat = np.tile([1.0, 0, 0, 0], (n, 1))
     self.correction = np.zeros((n, 3))
     self.grasp_rel = np.zeros((n, 2))
     self.held_steps = np.zeros(n, int)
@@ -166,9 +157,6 @@ class OpenFridgeOperator(Operator):
     self.started = np.zeros(n, bool)
     self.preshape = hook_pose(HOOK_PRESHAPE)
     self.closed = hook_pose(HOOK_CLOSED)
-    self.fingers = np.tile(self.read.finger_open, (n, 1))
-    import mujoco
-
     mjm = env.scene.mj_model
     self.handle_site = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_SITE, "fridge/handle_grasp")
     self.door_body = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, "fridge/door")
@@ -323,11 +311,9 @@ class OpenFridgeOperator(Operator):
         self.finished[w] = True
         cmd = np.zeros(3)
       speed = c.slide_speed if self.phase[w] in (SLIDE, CLOSE) else c.palm_speed
-      self.palm_target[w] = step_toward(self.palm_target[w], goal_pos, speed * self.dt)
-      self.palm_target_quat[w] = slerp_toward(self.palm_target_quat[w], goal_quat, c.palm_turn_rate * self.dt)
+      self.move_palm(w, goal_pos, goal_quat, speed)
       vel[w] = cmd
-    return OperatorOutput(base_velocity=vel, palm_pos=self.palm_target.copy(),
-                          palm_quat=self.palm_target_quat.copy(), fingers=self.fingers.copy())
+    return self.output(vel)
 
 
 @dataclasses.dataclass

@@ -28,18 +28,16 @@ import math
 import numpy as np
 
 from coordex.motion.demo_cfg import DemoCfg
-from coordex.motion.operator import Operator, OperatorOutput
+from coordex.motion.operator import OperatorOutput
 from coordex.motion.recorder import DemoSettings
 from coordex_tasks.demos.common import (
-  WorldReader,
+  PalmOperator,
   finger_pose,
   from_frame,
   quat_mul,
   recording_env_cfg,
   right_arm_ik,
   rotate,
-  slerp_toward,
-  step_toward,
   to_frame,
   yaw_of,
   yaw_quat,
@@ -93,22 +91,15 @@ class WalkGrabOperatorCfg:
   """The operator steers the pelvis along this line [m], a little toward the table."""
 
 
-class WalkGrabOperator(Operator):
+class WalkGrabOperator(PalmOperator):
   cfg = WalkGrabOperatorCfg()
   phases = PHASES
 
   def __init__(self, env, seed: int):
     super().__init__(env, seed)
-    self.read = WorldReader(env)
-    self.dt = env.step_dt
     n = self.num_worlds
-    self.params = [self._draw(rng) for rng in self.rngs]
-    self.phase[:] = STAND
-    self.palm_target = np.zeros((n, 3))
-    self.palm_target_quat = np.tile([1.0, 0, 0, 0], (n, 1))
     self.home_rel = [None] * n
     self.hold_rel = [None] * n
-    self.fingers = np.tile(self.read.finger_open, (n, 1))
     self.closed = finger_pose(WUJI_POWER_GRASP, self.read.finger_open)
     self.bottle_start = np.zeros((n, 3))
     self.speed_log: list[list[float]] = [[] for _ in range(n)]
@@ -240,13 +231,11 @@ class WalkGrabOperator(Operator):
         self.finished[w] = True
         speed = 0.0
       palm_speed = c.approach_speed if self.phase[w] in (APPROACH, CLOSE) else c.palm_speed
-      self.palm_target[w] = step_toward(self.palm_target[w], goal_pos, palm_speed * self.dt)
-      self.palm_target_quat[w] = slerp_toward(self.palm_target_quat[w], goal_quat, c.palm_turn_rate * self.dt)
+      self.move_palm(w, goal_pos, goal_quat, palm_speed)
       # Walk along the line facing +x: small corrections of heading and lateral drift.
       lateral = float(np.clip(-1.0 * (root_pos[w, 1] - c.walk_line_y), -0.2, 0.2))
       vel[w] = (speed, lateral, float(np.clip(-1.5 * yaw[w], -0.5, 0.5)))
-    return OperatorOutput(base_velocity=vel, palm_pos=self.palm_target.copy(),
-                          palm_quat=self.palm_target_quat.copy(), fingers=self.fingers.copy())
+    return self.output(vel)
 
   def _forward_speed(self, w: int, yaw: float) -> float:
     ent = self.env.scene["robot"]

@@ -42,17 +42,15 @@ import mujoco
 import numpy as np
 
 from coordex.motion.demo_cfg import DemoCfg
-from coordex.motion.operator import Operator, OperatorOutput
+from coordex.motion.operator import OperatorOutput
 from coordex.motion.recorder import DemoSettings
 from coordex_tasks.demos.common import (
-  WorldReader,
+  PalmOperator,
   from_frame,
   quat_mul,
   recording_env_cfg,
   right_arm_ik,
   rotate,
-  slerp_toward,
-  step_toward,
   to_frame,
   yaw_of,
   yaw_quat,
@@ -120,19 +118,13 @@ class WalkPickTurnOperatorCfg:
   tail_s: float = 1.0
 
 
-class WalkPickTurnOperator(Operator):
+class WalkPickTurnOperator(PalmOperator):
   cfg = WalkPickTurnOperatorCfg()
   phases = PHASES
 
   def __init__(self, env, seed: int):
     super().__init__(env, seed)
-    self.read = WorldReader(env)
-    self.dt = env.step_dt
     n = self.num_worlds
-    self.params = [self._draw(rng) for rng in self.rngs]
-    self.phase[:] = STAND
-    self.palm_target = np.zeros((n, 3))
-    self.palm_target_quat = np.tile([1.0, 0, 0, 0], (n, 1))
     self.home_rel = [None] * n
     self.hold_rel = [None] * n
     self.grasp = [None] * n
@@ -141,7 +133,6 @@ class WalkPickTurnOperator(Operator):
     self.preshape_step = np.full(n, -1)
     self.preshape = _finger_pose(PRESHAPE)
     self.pinch = _finger_pose(PINCH)
-    self.fingers = np.tile(self.read.finger_open, (n, 1))
     self.cube_start = np.zeros((n, 3))
     self.site_offset = self._palm_site_offset()
     self.landing: list[dict[str, list[float]]] = [{} for _ in range(n)]
@@ -313,11 +304,9 @@ class WalkPickTurnOperator(Operator):
         self.finished[w] = True
         cmd = np.zeros(3)
       palm_speed = c.descend_speed if self.phase[w] in (DESCEND, CLOSE) else c.palm_speed
-      self.palm_target[w] = step_toward(self.palm_target[w], goal_pos, palm_speed * self.dt)
-      self.palm_target_quat[w] = slerp_toward(self.palm_target_quat[w], goal_quat, c.palm_turn_rate * self.dt)
+      self.move_palm(w, goal_pos, goal_quat, palm_speed)
       vel[w] = cmd
-    return OperatorOutput(base_velocity=vel, palm_pos=self.palm_target.copy(),
-                          palm_quat=self.palm_target_quat.copy(), fingers=self.fingers.copy())
+    return self.output(vel)
 
 
 
