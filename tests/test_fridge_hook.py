@@ -5,29 +5,22 @@ opens the door to the commanded angle; the same wrist path with the fingers left
 from __future__ import annotations
 
 import math
-import warnings
 
 import mujoco
 import numpy as np
 
 from coordex_tasks.demos.openfridge import HOOK_CLOSED, HOOK_OFFSET, HOOK_PRESHAPE, HOOK_QUAT, hook_pose
 from coordex_tasks.objects.entities import objects_dir
-from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_PALM_BODY
-from coordex_tasks.robots.wuji_hand import floating_wuji_hand_spec
+from coordex_tasks.robots import WUJI_JOINT_NAMES
+from floating_hand import floating_hand_model
 
 
 def _model() -> mujoco.MjModel:
-  spec = mujoco.MjSpec()
-  spec.option.timestep = 1 / 240
-  spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-  spec.option.impratio = 10.0
-  spec.option.iterations = 20
-  with warnings.catch_warnings():
-    warnings.simplefilter("ignore")  # the hand file's own solver settings give way to these
-    spec.worldbody.add_frame().attach_body(floating_wuji_hand_spec().body(WUJI_PALM_BODY), "h/", "")
+  def add(spec: mujoco.MjSpec) -> None:
     fridge = mujoco.MjSpec.from_file(str(objects_dir() / "fridge.xml"))
     spec.worldbody.add_frame().attach_body(fridge.worldbody.first_body(), "f/", "")
-  return spec.compile()
+
+  return floating_hand_model(add)
 
 
 def _pull(pre: np.ndarray, closed: np.ndarray, target_deg: float = 70.0) -> float:

@@ -1,11 +1,11 @@
 """The WalkPickTurn operator's top pinch on the floating WUJI hand (plain MuJoCo, the task's physics
 settings): from the operator's grasp pose the pinch lifts the cube off the table; landing 2.5 cm to the
-side of that pose, it does not (the operator's main failure on the robot)."""
+side of that pose, it does not. (On the robot the palms land within 0.4 cm; the drops there come from the
+cube sliding under the closing fingers, docs/demonstrations.md.)"""
 
 from __future__ import annotations
 
 import math
-import warnings
 
 import mujoco
 import numpy as np
@@ -13,26 +13,20 @@ import numpy as np
 from coordex_tasks.demos.walkpickturn import PALM_DOWN_QUAT, PINCH, PRESHAPE, WalkPickTurnOperatorCfg, _finger_pose
 from coordex_tasks.objects import CUBE_SIZE, PICK_TABLE_HEIGHT
 from coordex_tasks.objects.entities import objects_dir
-from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_PALM_BODY, WUJI_PALM_SITE
-from coordex_tasks.robots.wuji_hand import floating_wuji_hand_spec
+from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_PALM_SITE
+from floating_hand import floating_hand_model
 
 REST = np.array([0.0, 0.0, PICK_TABLE_HEIGHT + CUBE_SIZE / 2])
 
 
 def _model() -> mujoco.MjModel:
-  spec = mujoco.MjSpec()
-  spec.option.timestep = 1 / 240
-  spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-  spec.option.impratio = 10.0
-  spec.option.iterations = 20
-  with warnings.catch_warnings():
-    warnings.simplefilter("ignore")  # the hand file's own solver settings give way to these
-    spec.worldbody.add_frame().attach_body(floating_wuji_hand_spec().body(WUJI_PALM_BODY), "h/", "")
+  def add(spec: mujoco.MjSpec) -> None:
     cube = mujoco.MjSpec.from_file(str(objects_dir() / "cube.xml"))
     spec.worldbody.add_frame(pos=REST.tolist()).attach_body(cube.worldbody.first_body(), "c/", "")
-  spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.25, 0.4, PICK_TABLE_HEIGHT / 2],
-                          pos=[0.1, 0.0, PICK_TABLE_HEIGHT / 2])
-  return spec.compile()
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.25, 0.4, PICK_TABLE_HEIGHT / 2],
+                            pos=[0.1, 0.0, PICK_TABLE_HEIGHT / 2])
+
+  return floating_hand_model(add)
 
 
 def _lift_with(closed: np.ndarray, side: float = 0.0) -> float:
