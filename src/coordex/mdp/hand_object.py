@@ -66,19 +66,9 @@ class HandObjectCfg:
 
 def grasped(env: Any, hand: HandObjectCfg) -> torch.Tensor:
   """(N,) bool: the paper's grasp predicate, measured to the object's site when it names one."""
-  if hand.object_site is None:
-    return manipulation.object_grasped(env, hand.object, hand.tip_sites, hand.tip_sensors, hand.grasp_distance,
-                                       hand.contact_force, hand.min_contacts, hand.entity, hand.grasp_distance_reduce,
-                                       hand.require_thumb)
-
-  def compute() -> torch.Tensor:
-    pressing = _forces(env, hand) > hand.contact_force
-    d = torch.linalg.norm(_tip_pos(env, hand) - object_pos(env, hand)[:, None], dim=-1)
-    near = (d.amin(dim=1) if hand.grasp_distance_reduce == "min" else d.mean(dim=1)) < hand.grasp_distance
-    ok = near & (pressing.sum(dim=1) >= hand.min_contacts)
-    return ok & pressing[:, 0] if hand.require_thumb else ok
-
-  return state._cached(env, ("grasped", hand), compute)
+  return manipulation.object_grasped(env, hand.object, hand.tip_sites, hand.tip_sensors, hand.grasp_distance,
+                                     hand.contact_force, hand.min_contacts, hand.entity, hand.grasp_distance_reduce,
+                                     hand.require_thumb, hand.object_site)
 
 
 def lift(env: Any, hand: HandObjectCfg) -> torch.Tensor:
@@ -102,9 +92,7 @@ def palm_distance(env: Any, hand: HandObjectCfg) -> torch.Tensor:
 
 def object_pos(env: Any, hand: HandObjectCfg) -> torch.Tensor:
   """(N, 3) where the hand reaches for: the object's site if it names one, else its root."""
-  if hand.object_site is None:
-    return state.root_pos_w(env, hand.object)
-  return env.sim.site_xpos[:, env.scene[hand.object].site_index(hand.object_site)][:, 0]
+  return manipulation.object_point(env, hand.object, hand.object_site)
 
 
 def hand_points(env: Any, hand: HandObjectCfg) -> torch.Tensor:

@@ -30,29 +30,37 @@ def fingertip_force_magnitudes(env: Any, sensors: tuple[str, ...]) -> torch.Tens
   return torch.stack([state.contact_force(env, s) for s in sensors], dim=1)
 
 
+def object_point(env: Any, object: str, site: str | None = None) -> torch.Tensor:
+  """(N, 3) the object's root position, or that of its `site` (a fixed object's handle point)."""
+  if site is None:
+    return state.root_pos_w(env, object)
+  return env.sim.site_xpos[:, env.scene[object].site_index(site)][:, 0]
+
+
 def fingertip_object_distance(env: Any, object: str, sites: tuple[str, ...], entity: str = "robot",
-                              reduce: str = "mean") -> torch.Tensor:
+                              reduce: str = "mean", object_site: str | None = None) -> torch.Tensor:
   """(N,) mean (reduce="mean") or smallest ("min") distance of the fingertip sites to the object's root
-  position."""
+  position (or to its `object_site`)."""
   tips = env.sim.site_xpos[:, env.scene[entity].site_index(tuple(sites))]
-  d = torch.linalg.norm(tips - state.root_pos_w(env, object)[:, None], dim=-1)
+  d = torch.linalg.norm(tips - object_point(env, object, object_site)[:, None], dim=-1)
   return d.amin(dim=1) if reduce == "min" else d.mean(dim=1)
 
 
 def object_grasped(
   env: Any, object: str, sites: tuple[str, ...], sensors: tuple[str, ...], distance: float = 0.10, force: float = 1.0,
   min_contacts: int = 2, entity: str = "robot", reduce: str = "mean", require_thumb: bool = True,
+  object_site: str | None = None,
 ) -> torch.Tensor:
-  """(N,) bool: the tips' mean (or, reduce="min", nearest) distance to the object below `distance` and
-  >= min_contacts tips pressing with more than `force` N, the thumb (first sensor) among them if
-  require_thumb."""
+  """(N,) bool: the tips' mean (or, reduce="min", nearest) distance to the object (its root, or its
+  `object_site`) below `distance` and >= min_contacts tips pressing with more than `force` N, the thumb
+  (first sensor) among them if require_thumb."""
   def compute() -> torch.Tensor:
     pressing = fingertip_force_magnitudes(env, sensors) > force
-    near = fingertip_object_distance(env, object, sites, entity, reduce) < distance
+    near = fingertip_object_distance(env, object, sites, entity, reduce, object_site) < distance
     ok = near & (pressing.sum(dim=1) >= min_contacts)
     return ok & pressing[:, 0] if require_thumb else ok
 
-  key = ("object_grasped", object, sites, sensors, distance, force, min_contacts, reduce, require_thumb)
+  key = ("object_grasped", object, sites, sensors, distance, force, min_contacts, reduce, require_thumb, object_site)
   return state._cached(env, key, compute)
 
 

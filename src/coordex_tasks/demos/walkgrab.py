@@ -243,7 +243,6 @@ class WalkGrabOperator(PalmOperator):
     return float(v[0] * math.cos(yaw) + v[1] * math.sin(yaw))
 
 
-
 @dataclasses.dataclass
 class WalkGrabDemoCfg(DemoCfg, demo="WalkGrab"):
   """Walk past the side table, grasp the bottle while walking, carry it past x = 2 m."""

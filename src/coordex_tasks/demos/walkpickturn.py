@@ -309,7 +309,6 @@ class WalkPickTurnOperator(PalmOperator):
     return self.output(vel)
 
 
-
 @dataclasses.dataclass
 class WalkPickTurnDemoCfg(DemoCfg, demo="WalkPickTurn"):
   """Walk to the table, pick the cube up with a top pinch, turn 180 degrees holding it."""
