@@ -11,6 +11,8 @@ import imageio.v2 as imageio
 import numpy as np
 from PIL import Image
 
+from coordex.utils.render import save_png
+
 
 def main() -> None:
   parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -28,7 +30,7 @@ def main() -> None:
     image = Image.fromarray(frames[i])
     height = round(image.height * args.width / image.width)
     tiles.append(np.asarray(image.resize((args.width, height), Image.LANCZOS)))
-  Image.fromarray(np.concatenate(tiles, axis=1)).save(args.out, optimize=True)
+  save_png(args.out, np.concatenate(tiles, axis=1))
   print(f"frames {picks.tolist()} of {len(frames)} -> {args.out}")
 
 

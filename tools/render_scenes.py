@@ -12,11 +12,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import coordex  # noqa: F401  (chooses the headless GL backend before mujoco loads)
-import imageio.v3 as iio
 import mujoco
 import torch
 
 from coordex.scene import Scene
+from coordex.utils.render import save_png
 from coordex_tasks.robots import g1_wuji_entity
 from coordex_tasks.scenes import SCENES
 
@@ -78,7 +78,7 @@ def render(name: str) -> Path:
     pixels = renderer.render()
   OUT_DIR.mkdir(parents=True, exist_ok=True)
   path = OUT_DIR / f"{name}.png"
-  iio.imwrite(path, pixels)
+  save_png(path, pixels)
   return path
 
 

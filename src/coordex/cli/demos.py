@@ -117,23 +117,23 @@ def _play(path: Path, video: str | None, frames: str | None) -> None:
   if task not in list_demos():
     raise SystemExit(f"error: {path} was recorded for task {task!r}, which has no scene here; known: {list_demos()}")
   print(f"{path}: {clip_summary(clip)}")
-  import imageio.v2 as imageio
   import numpy as np
   import torch
 
   from coordex.motion.render import clip_frames
+  from coordex.utils.render import save_png, save_video
   from coordex.scene import Scene
 
   demo = make_demo_cfg(task)
   scene = Scene(demo.env_cfg(1).scene, torch.device("cpu"))
   images = list(clip_frames(clip, scene, every=2, azimuth=demo.view_azimuth))
   if video:
-    imageio.mimwrite(video, images, fps=clip.fps // 2, codec="libx264", quality=7)
+    save_video(video, images, fps=clip.fps // 2)
     print(f"wrote {video} ({len(images)} frames at {clip.fps // 2} fps)")
   if frames:
     picks = np.linspace(0, len(images) - 1, 6).round().astype(int)
     strip = np.concatenate([images[i][:, 80:-80] for i in picks], axis=1)
-    imageio.imwrite(frames, strip)
+    save_png(frames, strip)
     print(f"wrote {frames}")
 
 

@@ -65,9 +65,9 @@ def play(cfg: TaskCfg, checkpoint: Path, info: dict, steps: int, video: str | No
         handle.sync()
         time.sleep(env.step_dt)
   if renderer is not None:
-    import imageio.v2 as imageio
+    from coordex.utils.render import save_video
 
-    imageio.mimsave(video, frames, fps=round(1 / (env.step_dt * fps_every)))
+    save_video(video, frames, fps=round(1 / (env.step_dt * fps_every)))
     print(f"wrote {video} ({len(frames)} frames)")
   return returns
 

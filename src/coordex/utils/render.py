@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
+
+VIDEO_CRF = 30
+"""x264 constant rate factor of written videos: renders of a few flat-shaded bodies stay sharp at it and take
+about a third of the space of imageio's default quality."""
 
 
 class WorldRenderer:
@@ -42,3 +48,26 @@ class WorldRenderer:
 
   def close(self) -> None:
     self.renderer.close()
+
+
+def save_png(path: str | Path, pixels: np.ndarray) -> None:
+  """Writes an RGB image as a 256-colour palette PNG (median cut, no dither). Renders of the scenes have few
+  colours, so this looks the same at about half the size of a truecolour PNG."""
+  from PIL import Image
+
+  image = Image.fromarray(np.ascontiguousarray(pixels[..., :3])).quantize(
+    colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+  image.save(path, optimize=True)
+
+
+def save_video(path: str | Path, frames: list[np.ndarray], fps: float) -> None:
+  """Writes frames as an H.264 mp4 (yuv420p, crf VIDEO_CRF), playable in browsers, at the frames' own size
+  (yuv420p needs even sides: imageio scales an odd one up by a pixel); any other suffix
+  (.gif, .webm) goes to imageio's writer for it with its defaults."""
+  import imageio.v2 as imageio
+
+  if Path(path).suffix.lower() != ".mp4":
+    imageio.mimsave(path, frames, fps=fps)
+    return
+  imageio.mimwrite(path, frames, fps=fps, codec="libx264", quality=None, pixelformat="yuv420p", macro_block_size=2,
+                   ffmpeg_params=["-crf", str(VIDEO_CRF), "-preset", "slow"])
