@@ -13,7 +13,7 @@ from coordex.motion.clip import load_clip
 from coordex.motion.edit import retime
 from coordex.motion.kinematics import forward_kinematics
 from coordex.scene import Scene, SceneCfg
-from coordex_tasks.robots import WUJI_JOINT_NAMES, floating_wuji_hand_entity, g1_wuji_entity
+from coordex_tasks.robots import WUJI, WUJI_JOINT_NAMES, floating_wuji_hand_entity, g1_wuji_entity
 from coordex_tasks.tracking_hand.hand_library import (
   _finger_limits,
   build_hand_library,
@@ -61,7 +61,7 @@ def test_retime_changes_length_and_scales_velocities(robot_scene):
 
 
 def test_synthetic_clip_stays_in_range_and_its_velocities_match_its_motion(robot_scene):
-  limits = _finger_limits(robot_scene.mj_model)
+  limits = _finger_limits(robot_scene.mj_model, WUJI)
   clip = synthetic_hand_clip(np.random.default_rng(0), np.array([0.3, -0.2, 0.8]), np.array([1.0, 0, 0, 0]), limits, 6.0)
   q = clip.robot.joint_pos
   assert clip.num_frames == 360

@@ -24,10 +24,9 @@ from coordex_tasks.robots.wuji_hand import (
   WUJI_FINGERTIP_SITES,
   WUJI_JOINT_NAMES,
   WUJI_PALM_SITE,
-  fingertip_contact_sensors,
   floating_wuji_hand_entity,
-  write_wrist_state,
 )
+from coordex_tasks.robots import fingertip_contact_sensors, write_wrist_state
 
 CPU = torch.device("cpu")
 

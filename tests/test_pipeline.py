@@ -161,3 +161,20 @@ def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task,
     assert states["body_prior"] == "shipped"
   run = Path(next(r["artifact"] for r in table if r["stage"] == stage))
   assert json.loads((run / "task.json").read_text())["task"] == task
+
+
+def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_on_the_shipped_body_prior(tmp_path):
+  root = tmp_path / "walkgrab_dex3"
+  pipeline_cli.main(["task=WalkGrabDex3", "preset=tiny", f"root={root}", "device=cpu",
+                     "shipped=leg_controller,demos,body_teacher,body_prior"])
+  table = {r["stage"]: r for r in json.loads((root / "stages.json").read_text())}
+  assert {s: r["state"] for s, r in table.items()} == {
+    "leg_controller": "shipped", "demos": "shipped", "hand_library": "done", "body_teacher": "shipped",
+    "hand_teacher": "done", "body_prior": "shipped", "hand_prior": "done", "walkgrab_dex3": "done", "eval": "done"}
+  library = json.loads((Path(table["hand_library"]["artifact"]) / "library.json").read_text())
+  assert library["hand"] == "dex3"
+  task = json.loads((Path(table["walkgrab_dex3"]["artifact"]) / "task.json").read_text())
+  assert task["task"] == "WalkGrabDex3"
+  assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in task["overrides"]
+  prior = json.loads((Path(table["hand_prior"]["artifact"]) / "prior" / "prior.json").read_text())
+  assert prior["latent_dim"] == 12

@@ -4,7 +4,7 @@ settings and the residual PPO runner (tab:hp-shared)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from coordex import mdp
 from coordex.managers import ObsGroupCfg, ObsTermCfg, term
@@ -13,7 +13,8 @@ from coordex.mdp.latent_action import LatentPriorActionCfg, decoded_action
 from coordex.scene import ContactSensorCfg
 from coordex.sim import SimCfg
 from coordex.train.agent_cfg import CoordinatedActorCfg, MlpCfg, PpoRunnerCfg
-from coordex_tasks.robots import G1_JOINT_NAMES, WUJI_JOINT_NAMES, WUJI_PALM_BODY, grasp_sim_cfg
+from coordex.mdp.hand_object import HandObjectCfg
+from coordex_tasks.robots import G1_JOINT_NAMES, WUJI_JOINT_NAMES, WUJI_PALM_BODY, HandSpec, grasp_sim_cfg
 
 ACTOR_GROUPS = ("task", "body_prior", "hand_prior", "last_action", "hand_object", "objects", "body_prior_mean",
                 "hand_prior_mean")
@@ -87,6 +88,23 @@ class PriorCriticObs(ObsGroupCfg):
   finger_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_FINGERS)
   hand_actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "hand"})
   last_action: ObsTermCfg = term(ObsTermCfg, func=mdp.last_action)
+
+
+def on_hand(critic: PriorCriticObs, hand: HandSpec) -> PriorCriticObs:
+  """`critic` with its hand-prior terms reading `hand`'s palm and joints (in place; returned)."""
+  critic.wrist_velocity.params["body"] = hand.palm_body
+  critic.finger_pos.params["joint_names"] = critic.finger_vel.params["joint_names"] = hand.joint_names
+  return critic
+
+
+def with_hand_object(terms, hand_object: HandObjectCfg):
+  """`terms` (a rewards, terminations, metrics or profiles collection) with every term that takes a `hand`
+  parameter given `hand_object` instead (in place; returned): how a task's variant swaps the hand."""
+  for f in fields(terms):
+    cfg = getattr(terms, f.name)
+    if cfg is not None and "hand" in getattr(cfg, "params", {}):
+      cfg.params["hand"] = hand_object
+  return terms
 
 
 def grasp_task_sim() -> SimCfg:

@@ -7,13 +7,18 @@ on its own demonstrations (the paper's task-specific body prior; no OpenFridge t
 shipped, so those two stages always train). WalkPickTurn's demonstrations are not shipped yet, so its
 chain uses WalkGrab's, as its task config's default body prior does. The shipped leg controller
 and demonstrations stand in for stage 1 by default (`shipped=`), and the shipped teachers and priors
-can stand in for theirs. The "tiny" preset runs every stage with a few worlds and iterations on the
+can stand in for theirs. WalkGrabDex3 runs WalkGrab's chain with the Dex3-1 hand stages (its hand library
+retargeted from the WUJI demonstrations, its own hand teacher and prior, none shipped) and WalkGrab's
+body teacher and prior, which read the body joints only. The "tiny" preset runs every stage with a few worlds and iterations on the
 CPU (the chain CI runs end to end).
 """
 
 from __future__ import annotations
 
+from functools import partial
+
 from coordex.train.pipeline import DemosStage, EvalStage, HandLibraryStage, PipelineCfg, TrainStage, register_pipeline
+from coordex_tasks.robots import DEX3, WUJI, HandSpec
 from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
 _TINY = ("scene.num_envs=2", "agent.max_iterations=1", "agent.num_steps_per_env=4")
@@ -23,34 +28,42 @@ def _tiny(*names: str) -> dict[str, tuple[str, ...]]:
   return {name: _TINY for name in names}
 
 
-def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab") -> tuple:
+_HAND_TASKS = {"wuji": ("HandTracking", "HandPrior"), "dex3": ("HandTrackingDex3", "HandPriorDex3")}
+_SHIPPED_HAND = {"wuji": ("policies/hand_tracking_wuji", "priors/hand_wuji")}
+
+
+def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: HandSpec = WUJI) -> tuple:
   """Stage 1 to 4: leg controller, demonstrations, hand library, both teachers, both priors. `demo` names
   the demonstrations the body teacher and prior learn from; `body` the shipped body teacher and prior
-  made from them (policies/body_tracking_<body>, priors/body_<body>), None where none is shipped."""
+  made from them (policies/body_tracking_<body>, priors/body_<body>), None where none is shipped; `hand`
+  the hand of the hand stages."""
+  teacher_task, prior_task = _HAND_TASKS[hand.name]
+  shipped_teacher, shipped_prior = _SHIPPED_HAND.get(hand.name, (None, None))
   return (
     TrainStage("leg_controller", task="G1WujiVelocity", init="policies/g1_velocity",
                shipped="policies/g1_wuji_velocity"),
     DemosStage("demos", demo=demo, num=50, seed=0, leg_policy="{leg_controller}", shipped=f"demos/{demo.lower()}"),
-    HandLibraryStage("hand_library", source="{demos}", build=build_hand_library),
+    HandLibraryStage("hand_library", source="{demos}", build=partial(build_hand_library, hand=hand)),
     TrainStage("body_teacher", task="BodyTracking", overrides=("commands.motion.motions={demos}",),
                shipped=body and f"policies/body_tracking_{body}"),
-    TrainStage("hand_teacher", task="HandTracking", overrides=("commands.motion.motions={hand_library}",),
-               shipped="policies/hand_tracking_wuji"),
+    TrainStage("hand_teacher", task=teacher_task, overrides=("commands.motion.motions={hand_library}",),
+               shipped=shipped_teacher),
     TrainStage("body_prior", task="BodyPrior",
                overrides=("commands.motion.motions={demos}", "agent.teacher={body_teacher}"),
                shipped=body and f"priors/body_{body}"),
-    TrainStage("hand_prior", task="HandPrior",
+    TrainStage("hand_prior", task=prior_task,
                overrides=("commands.motion.motions={hand_library}", "agent.teacher={hand_teacher}"),
-               shipped="priors/hand_wuji"),
+               shipped=shipped_prior),
   )
 
 
-def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | None = "walkgrab") -> PipelineCfg:
-  """The prior stages (`_prior_stages(demo, body)`), then `task` on the frozen priors (stage `stage`) and its
-  50,000-episode evaluation."""
+def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | None = "walkgrab",
+                   hand: HandSpec = WUJI) -> PipelineCfg:
+  """The prior stages (`_prior_stages(demo, body, hand)`), then `task` on the frozen priors (stage `stage`) and
+  its 50,000-episode evaluation."""
   return PipelineCfg(
     stages=(
-      *_prior_stages(demo, body),
+      *_prior_stages(demo, body, hand),
       TrainStage(stage, task=task,
                  overrides=("actions.body.prior={body_prior}/prior", "actions.hand.prior={hand_prior}/prior")),
       EvalStage("eval", checkpoint=f"{{{stage}}}", episodes=50000, overrides=("scene.num_envs=10000",)),
@@ -77,6 +90,11 @@ def openfridge_pipeline() -> PipelineCfg:
   return _task_pipeline("OpenFridge", "openfridge", demo="OpenFridge", body=None)
 
 
+def walkgrab_dex3_pipeline() -> PipelineCfg:
+  return _task_pipeline("WalkGrabDex3", "walkgrab_dex3", hand=DEX3)
+
+
 register_pipeline("WalkGrab", walkgrab_pipeline)
+register_pipeline("WalkGrabDex3", walkgrab_dex3_pipeline)
 register_pipeline("WalkPickTurn", walkpickturn_pipeline)
 register_pipeline("OpenFridge", openfridge_pipeline)

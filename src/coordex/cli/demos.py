@@ -1,6 +1,6 @@
 """coordex-demos task=NAME [num=50] [seed=0] [out=demos/NAME] [num_worlds=10] [device=cpu]
 coordex-demos play=FILE.npz [video=clip.mp4] [frames=strip.png]
-coordex-demos hand_library=OUT [source=demos/walkgrab] [seed=0] [synthetic=40]
+coordex-demos hand_library=OUT [hand=wuji|dex3] [source=demos/walkgrab] [seed=0] [synthetic=40]
 coordex-demos list
 
 Records demonstrations with the task's scripted operator: the leg controller walks on the operator's
@@ -8,8 +8,9 @@ velocity command while the right arm follows IK and the fingers the operator's t
 run in batches of num_worlds side by side; the successful ones (the task's success condition met,
 no fall) are written as reference-motion files with a report.json of every attempt. The same
 command regenerates the same set. play renders a clip headless into an mp4 and/or a frame strip.
-hand_library writes the floating WUJI hand's motion library (palm and fingers of every demonstration
-at three speeds, plus synthetic grasp, release, pre-shape and pinch motions) into OUT.
+hand_library writes a floating hand's motion library (palm and fingers of every demonstration at three
+speeds, plus synthetic grasp, release, pre-shape and pinch motions) into OUT: the WUJI hand's, or with
+hand=dex3 the Dex3-1's (the same palm motion on the G1 carrying it, the fingers retargeted by closure).
 """
 
 from __future__ import annotations
@@ -35,16 +36,17 @@ def main(argv: list[str] | None = None) -> None:
     return
   opts, rest = split_args(argv, {
     "task": None, "num": "50", "seed": "0", "out": None, "num_worlds": None, "device": "cpu",
-    "play": None, "video": None, "frames": None, "hand_library": None, "source": "demos/walkgrab", "synthetic": "40",
+    "play": None, "video": None, "frames": None, "hand_library": None, "hand": "wuji", "source": "demos/walkgrab",
+    "synthetic": "40",
   })
   if rest:
     raise SystemExit(f"error: unknown arguments {rest}; coordex-demos takes task=, num=, seed=, out=, num_worlds=, "
-                     "device=, or play=, video=, frames=")
+                     "device=, or play=, video=, frames=, or hand_library=, hand=, source=, seed=, synthetic=")
   if opts["play"]:
     _play(Path(opts["play"]), opts["video"], opts["frames"])
     return
   if opts["hand_library"]:
-    _hand_library(Path(opts["hand_library"]), opts["source"], opts["seed"], opts["synthetic"])
+    _hand_library(Path(opts["hand_library"]), opts["hand"], opts["source"], opts["seed"], opts["synthetic"])
     return
   if not opts["task"]:
     raise SystemExit(f"error: give task=NAME; tasks with demonstrations: {', '.join(list_demos())}")
@@ -78,7 +80,11 @@ def main(argv: list[str] | None = None) -> None:
     raise SystemExit(1)
 
 
-def _hand_library(out: Path, source: str, seed_text: str, synthetic_text: str) -> None:
+def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthetic_text: str) -> None:
+  from coordex_tasks.robots import HANDS
+
+  if hand_name not in HANDS:
+    raise SystemExit(f"error: hand={hand_name!r}: give one of {', '.join(sorted(HANDS))}")
   try:
     seed = int(seed_text)
     synthetic = int(synthetic_text)
@@ -97,8 +103,8 @@ def _hand_library(out: Path, source: str, seed_text: str, synthetic_text: str) -
     raise SystemExit(f"error: source={source}: {err}") from None
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
-  summary = build_hand_library(source, out, seed=seed, synthetic=synthetic)
-  print(f"{summary['clips']} hand clips ({summary['from_demonstrations']} from demonstrations, "
+  summary = build_hand_library(source, out, seed=seed, synthetic=synthetic, hand=HANDS[hand_name])
+  print(f"{summary['clips']} {hand_name} hand clips ({summary['from_demonstrations']} from demonstrations, "
         f"{summary['synthetic']} synthetic), {summary['seconds']:.0f} s, in {out}")
 
 

@@ -23,11 +23,14 @@ def _cmd(env: Any, command: str) -> MotionCommand:
   return env.command_manager.terms[command]
 
 
-def keypoints(env: Any, names: tuple[str, ...], command: str = "motion") -> tuple[torch.Tensor, torch.Tensor]:
-  """(N, K, 3) reference and robot world positions of keypoints named among the tracked bodies and sites."""
+def keypoints(env: Any, names: tuple[str, ...] | None = None, command: str = "motion") -> tuple[torch.Tensor, torch.Tensor]:
+  """(N, K, 3) reference and robot world positions of keypoints named among the tracked bodies and sites;
+  names None: all of them, bodies then sites."""
   c = _cmd(env, command)
-  cols = c.keypoint_columns(names)
   ref, robot = c.keypoint_positions()
+  if names is None:
+    return ref, robot
+  cols = c.keypoint_columns(names)
   return ref[:, cols], robot[:, cols]
 
 
@@ -37,8 +40,9 @@ def _wrist(env: Any, command: str) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 # -- observations ----------------------------------------------------------------------------------
-def keypoint_targets_w(env: Any, names: tuple[str, ...], command: str = "motion") -> torch.Tensor:
-  """Reference keypoint positions relative to the simulated wrist, in the wrist frame (3 K)."""
+def keypoint_targets_w(env: Any, names: tuple[str, ...] | None = None, command: str = "motion") -> torch.Tensor:
+  """Reference keypoint positions relative to the simulated wrist, in the wrist frame (3 K; names None: every
+  tracked body, then every tracked site)."""
   ref, _ = keypoints(env, names, command)
   pos, quat = _wrist(env, command)
   inv = quat_conjugate(quat)[:, None].expand(-1, ref.shape[1], -1)
@@ -77,8 +81,8 @@ def wrist_velocity_b(env: Any, entity: str = "robot", body: str | None = None) -
   return torch.cat([quat_apply(inv, lin[:, 0]), quat_apply(inv, ang[:, 0])], dim=1)
 
 
-def keypoint_errors(env: Any, names: tuple[str, ...], command: str = "motion") -> torch.Tensor:
-  """Reference minus robot keypoint positions, world frame (3 K): privileged, for the critic."""
+def keypoint_errors(env: Any, names: tuple[str, ...] | None = None, command: str = "motion") -> torch.Tensor:
+  """Reference minus robot keypoint positions, world frame (3 K; names None: all): privileged, for the critic."""
   ref, robot = keypoints(env, names, command)
   return (ref - robot).flatten(1)
 

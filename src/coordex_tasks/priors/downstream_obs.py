@@ -1,4 +1,5 @@
-"""The priors' input groups and prior-mean groups on the G1 + WUJI, for the downstream tasks.
+"""The priors' input groups and prior-mean groups on the G1 + WUJI (or another hand: `hand_prior_input_obs`),
+for the downstream tasks.
 
 A frozen prior reads an observation group with its own layout (prior.json's input_layout). On the
 whole robot these groups compute the same terms under the same names: the body prior's 5-frame
@@ -15,7 +16,7 @@ from coordex import mdp
 from coordex.managers import ObsGroupCfg, ObsTermCfg, UniformNoiseCfg, term
 from coordex.mdp import hand_tracking as hand
 from coordex.mdp.latent_action import decoded_action, prior_mean
-from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_PALM_BODY
+from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_PALM_BODY, HandSpec
 from coordex_tasks.tracking_body.body_tracking_env_cfg import BodyProprioObs
 
 _FINGERS = {"entity": "robot", "joint_names": WUJI_JOINT_NAMES}
@@ -38,6 +39,14 @@ class HandPriorInputObs(ObsGroupCfg):
   joint_pos: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_pos_rel, params=_FINGERS, noise=UniformNoiseCfg(-0.01, 0.01))
   joint_vel: ObsTermCfg = term(ObsTermCfg, func=mdp.joint_vel, params=_FINGERS, noise=UniformNoiseCfg(-0.5, 0.5))
   actions: ObsTermCfg = term(ObsTermCfg, func=decoded_action, params={"term": "hand"})
+
+
+def hand_prior_input_obs(hand: HandSpec) -> HandPriorInputObs:
+  """The hand prior's input on the G1 carrying `hand` (27 on the Dex3-1: 6 + 3 x 7)."""
+  obs = HandPriorInputObs()
+  obs.wrist_velocity.params["body"] = hand.palm_body
+  obs.joint_pos.params["joint_names"] = obs.joint_vel.params["joint_names"] = hand.joint_names
+  return obs
 
 
 @dataclass

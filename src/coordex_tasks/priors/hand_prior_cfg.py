@@ -6,6 +6,10 @@ parts, `goal` (keypoint targets, keypoint velocity targets and the reference wri
 action: 66), the prior's and decoder's input. PIPELINE-FACTS §4.1: latent 12, lr 5e-4, KL 1e-2 ->
 1e-3 over updates 15k-25k; the hand's network sizes are not given, so the body prior's
 [512, 256, 128] is used. The rest as BodyPrior (DistillationRunnerCfg's defaults).
+
+HandPriorDex3 distills the Dex3-1 hand teacher (HandTrackingDex3) the same way into a 12-d prior too, so
+the residual interface of the tasks does not change with the hand (the paper's App. Real-World Demos);
+its inputs are 60 (goal) and 27 (prior: wrist velocity 6, 7 joint positions, velocities and actions).
 """
 
 from __future__ import annotations
@@ -13,7 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from coordex.train.agent_cfg import DistillationRunnerCfg, LatentVaeCfg, VaeDistillationCfg
-from coordex_tasks.tracking_hand.hand_tracking_env_cfg import HandGoalObs, HandProprioObs, HandTrackingActorObs, HandTrackingCfg
+from coordex_tasks.tracking_hand.hand_tracking_env_cfg import (
+  HandGoalObs,
+  HandProprioObs,
+  HandTrackingActorObs,
+  HandTrackingCfg,
+  HandTrackingDex3Cfg,
+)
 
 
 @dataclass
@@ -24,9 +34,9 @@ class HandPriorObservations:
   prior: HandProprioObs = field(default_factory=HandProprioObs)
 
 
-def hand_prior_agent() -> DistillationRunnerCfg:
+def hand_prior_agent(teacher: str = "policies/hand_tracking_wuji", experiment_name: str = "hand_prior") -> DistillationRunnerCfg:
   return DistillationRunnerCfg(
-    teacher="policies/hand_tracking_wuji", experiment_name="hand_prior",
+    teacher=teacher, experiment_name=experiment_name,
     student=LatentVaeCfg(latent_dim=12, hidden_dims=(512, 256, 128)),
     algorithm=VaeDistillationCfg(learning_rate=5.0e-4, kl_weight=(1.0e-2, 1.0e-3), kl_anneal_updates=(15000, 25000)),
   )
@@ -36,3 +46,11 @@ def hand_prior_agent() -> DistillationRunnerCfg:
 class HandPriorCfg(HandTrackingCfg, task="HandPrior"):
   observations: HandPriorObservations = field(default_factory=HandPriorObservations)
   agent: DistillationRunnerCfg = field(default_factory=hand_prior_agent)
+
+
+@dataclass
+class HandPriorDex3Cfg(HandTrackingDex3Cfg, task="HandPriorDex3"):
+  observations: HandPriorObservations = field(default_factory=HandPriorObservations)
+  agent: DistillationRunnerCfg = field(
+    default_factory=lambda: hand_prior_agent("policies/hand_tracking_dex3", "hand_prior_dex3"))
+  """No Dex3-1 teacher is shipped: give a HandTrackingDex3 run (agent.teacher=logs/hand_tracking_dex3/<run>)."""

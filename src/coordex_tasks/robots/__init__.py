@@ -32,11 +32,11 @@ from coordex_tasks.robots.wuji_hand import (
   WUJI_PALM_SURFACE,
   WUJI_POWER_GRASP,
   WUJI_SIDE_GRASP_QUAT,
-  fingertip_contact_sensors,
   floating_wuji_hand_entity,
   wuji_hand_entity,
-  write_wrist_state,
 )
+from coordex_tasks.robots.floating_hand import write_wrist_state
+from coordex_tasks.robots.hands import DEX3, HANDS, WUJI, HandSpec, fingertip_contact_sensors, hand_spec
 
 __all__ = [
   "G1_ACTION_SCALE",
@@ -72,4 +72,9 @@ __all__ = [
   "floating_wuji_hand_entity",
   "wuji_hand_entity",
   "write_wrist_state",
+  "DEX3",
+  "HANDS",
+  "WUJI",
+  "HandSpec",
+  "hand_spec",
 ]

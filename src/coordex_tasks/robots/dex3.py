@@ -17,6 +17,7 @@ import numpy as np
 
 from coordex.assets import assets_dir
 from coordex.scene import ActuatorCfg, EntityCfg, InitialStateCfg
+from coordex_tasks.robots.floating_hand import floating_spec
 
 DEX3_JOINT_NAMES = (
   "right_hand_thumb_0_joint", "right_hand_thumb_1_joint", "right_hand_thumb_2_joint",
@@ -31,6 +32,11 @@ _TIP_AXES = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (1.0, 0.0, 0.0))  # each distal l
 
 DEX3_MOUNT_POS = (0.0415, -0.003, 0.0)
 """Palm frame in right_wrist_yaw_link (the palm mesh's placement in Unitree's file)."""
+
+DEX3_PALM_SITE = "right_palm"
+DEX3_PALM_SITE_POS = (0.09, 0.022, 0.0)
+"""On the palm face the fingers close toward (+y of the palm frame), at its distal end: next to where the
+power grasp holds the 6.5 cm bottle, whose axis then runs along the palm's z through (0.14, 0.07)."""
 
 DEX3_OPEN_JOINT_POS = {"right_hand_.*_joint": 0.0}
 """Every joint at zero: fingers straight, thumb in the palm plane."""
@@ -84,6 +90,7 @@ def dex3_spec() -> mujoco.MjSpec:
   for finger in fingers:
     frame.attach_body(finger, "", "")
   _add_fingertip_sites(spec)
+  palm.add_site(name=DEX3_PALM_SITE, pos=DEX3_PALM_SITE_POS, size=(0.005, 0, 0))
   return spec
 
 
@@ -121,8 +128,30 @@ def dex3_actuators() -> tuple[ActuatorCfg, ...]:
   return tuple(actuators)
 
 
+DEX3_POWER_GRASP = {
+  "right_hand_thumb_0_joint": 0.0, "right_hand_thumb_1_joint": -0.35, "right_hand_thumb_2_joint": -1.9,
+  "right_hand_(index|middle)_0_joint": 0.6, "right_hand_(index|middle)_1_joint": 1.0,
+}
+"""Finger targets of a grasp on the 6.5 cm bottle, its axis along the palm's z through (0.14, 0.07): the
+fingertips touch it, by forward kinematics, at thumb_1 -0.2, thumb_2 -1.7, index/middle 0.4 and 0.7; the
+targets lie about 0.2 rad past that, so the servos press (the hand has three fingers and a small palm, so
+the bottle is held between the thumb and the two fingers rather than against the palm)."""
+
+
 def dex3_entity() -> EntityCfg:
   """The Dex3-1 hand to mount on a wrist, with PD servos (thumb_0 kp 12.25, the others kp 3.5)."""
   return EntityCfg(
     spec_fn=dex3_spec, init_state=InitialStateCfg(joint_pos=dict(DEX3_OPEN_JOINT_POS)), actuators=dex3_actuators()
   )
+
+
+def floating_dex3_spec() -> mujoco.MjSpec:
+  return floating_spec(dex3_spec, DEX3_PALM_BODY)
+
+
+def floating_dex3_entity(
+  pos: tuple[float, float, float] = (0.0, 0.0, 0.3), quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+) -> EntityCfg:
+  """The Dex3-1 hand alone, its wrist driven kinematically (coordex_tasks.robots.floating_hand)."""
+  return EntityCfg(spec_fn=floating_dex3_spec, init_state=InitialStateCfg(pos=pos, quat=quat, joint_pos=dict(DEX3_OPEN_JOINT_POS)),
+                   actuators=dex3_actuators())

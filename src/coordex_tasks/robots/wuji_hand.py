@@ -18,10 +18,10 @@ import math
 from pathlib import Path
 
 import mujoco
-import torch
 
 from coordex.assets import assets_dir
-from coordex.scene import ContactSensorCfg, EntityCfg, InitialStateCfg
+from coordex.scene import EntityCfg, InitialStateCfg
+from coordex_tasks.robots.floating_hand import floating_spec
 
 WUJI_FINGER_NAMES = ("thumb", "index", "middle", "ring", "little")
 """Finger k + 1 of the MJCF is WUJI_FINGER_NAMES[k]."""
@@ -77,11 +77,6 @@ over its near side. They lie past the surface, so each servo presses with up to 
 COLLISION_GROUP = 3  # as the G1's collision class: hidden in viewers by default, visuals stay in group 1
 COLLISION_RGBA = (0.2, 0.6, 0.2, 0.3)
 
-FLOATING_ROOT_ARMATURE = 1.0e3
-"""Inertia added to the floating hand's free joint [kg, kg m^2]: contact and gravity forces of a few
-newtons move a 1000 kg root by microns per control step, so it coasts at the written velocity."""
-
-
 def wuji_hand_xml_path() -> Path:
   return assets_dir() / "wuji_hand" / "mjcf" / "right.xml"
 
@@ -134,64 +129,16 @@ def wuji_hand_entity() -> EntityCfg:
 
 def floating_wuji_hand_spec() -> mujoco.MjSpec:
   """The hand on a free joint whose large armature makes the wrist follow written root states."""
-  spec = wuji_hand_spec()
-  root = spec.body(WUJI_PALM_BODY)
-  joint = root.add_freejoint(name="wrist_root")
-  joint.armature = FLOATING_ROOT_ARMATURE
-  return spec
+  return floating_spec(wuji_hand_spec, WUJI_PALM_BODY)
 
 
 def floating_wuji_hand_entity(
   pos: tuple[float, float, float] = (0.0, 0.0, 0.3), quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 ) -> EntityCfg:
-  """The hand alone, its wrist driven kinematically by write_wrist_state (hand-tracking training).
-
-  Why a free root and not a mocap body: a mocap body has zero velocity for the solver, so friction
-  cannot carry a held object along when the wrist moves (the object is left behind). A free root
-  with a 1000 kg armature moves with the written velocity, so contacts see the true wrist motion,
-  and the wrist pose stays the written one to within microns between writes.
-  """
+  """The hand alone, its wrist driven kinematically by write_wrist_state (hand-tracking training; see
+  coordex_tasks.robots.floating_hand for why a free root)."""
   return EntityCfg(
     spec_fn=floating_wuji_hand_spec,
     init_state=InitialStateCfg(pos=pos, quat=quat, joint_pos=dict(WUJI_OPEN_JOINT_POS)),
     keep_file_actuators=True,
   )
-
-
-def write_wrist_state(
-  sim, entity, pos: torch.Tensor, quat: torch.Tensor, lin_vel: torch.Tensor, ang_vel: torch.Tensor,
-  env_ids: torch.Tensor | None = None,
-) -> None:
-  """Set the floating hand's wrist pose (w, x, y, z) and world-frame twist in the given worlds.
-
-  Call every control step, before sim.step(). The free joint's angular velocity is in the palm
-  frame, so the world-frame ang_vel is rotated into it here.
-  """
-  rows = slice(None) if env_ids is None else env_ids
-  q = entity.root_qpos_adr
-  d = entity.root_dof_adr
-  sim.qpos[rows, q : q + 3] = pos
-  sim.qpos[rows, q + 3 : q + 7] = quat
-  sim.qvel[rows, d : d + 3] = lin_vel
-  sim.qvel[rows, d + 3 : d + 6] = _rotate_inverse(quat, ang_vel)
-
-
-def _rotate_inverse(quat: torch.Tensor, vec: torch.Tensor) -> torch.Tensor:
-  """vec expressed in the frame of the rotation quat (w, x, y, z): R^T vec."""
-  w, xyz = quat[..., :1], -quat[..., 1:]
-  t = 2.0 * torch.linalg.cross(xyz, vec, dim=-1)
-  return vec + w * t + torch.linalg.cross(xyz, t, dim=-1)
-
-
-def fingertip_contact_sensors(
-  object_body: str, entity: str = "robot", name_prefix: str = ""
-) -> tuple[ContactSensorCfg, ...]:
-  """One contact sensor per fingertip link against `object_body` ('<entity>/<body>'), thumb first.
-
-  Each reads found + net force (4 values); names are '<prefix><finger>_tip_contact'.
-  """
-  return tuple(
-    ContactSensorCfg(name=f"{name_prefix}{finger}_tip_contact", body=f"{entity}/{body}", other_body=object_body)
-    for finger, body in zip(WUJI_FINGER_NAMES, WUJI_FINGERTIP_BODIES)
-  )
-

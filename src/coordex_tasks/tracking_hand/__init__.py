@@ -1,5 +1,5 @@
-"""The floating WUJI hand: its motion library and the hand-tracking teacher's task."""
+"""The floating hands (WUJI, Dex3-1): their motion library and the hand-tracking teachers' tasks."""
 
-from coordex_tasks.tracking_hand.hand_tracking_env_cfg import HandTrackingCfg
+from coordex_tasks.tracking_hand.hand_tracking_env_cfg import HandTrackingCfg, HandTrackingDex3Cfg
 
-__all__ = ["HandTrackingCfg"]
+__all__ = ["HandTrackingCfg", "HandTrackingDex3Cfg"]

@@ -1,4 +1,4 @@
-"""The hand motion library: reference clips of the floating WUJI hand (a free palm and 20 fingers).
+"""The hand motion library: reference clips of a floating hand (a free palm and its fingers), WUJI by default.
 
 The paper's hand prior learns from retargeted human hand-object motions; none are available here, so
 the library is made from the demonstrations and broadened so the prior does not collapse onto a few
@@ -6,7 +6,9 @@ grasps:
 
 - **from the demonstrations**: every clip's palm pose and velocity (forward kinematics of the
   recorded state) and its finger joints, each at the speeds `speeds` (re-timed: positions
-  interpolated, velocities scaled);
+  interpolated, velocities scaled). For a hand other than the recorded one (Dex3-1 from the WUJI
+  demonstrations), the palm pose comes from the same body motion on the G1 carrying that hand, and
+  the fingers are retargeted by closure (`coordex_tasks.robots.hands.retarget_fingers`);
 - **synthetic**: the palm drifting smoothly around a pose taken from a random demonstration frame
   (up to 6 cm and 0.3 rad, 0.1-0.5 Hz) while the fingers move through a random sequence of hand
   poses (open, power grasp, pre-shape, pinch, hook), each reached with a smooth step in
@@ -14,7 +16,7 @@ grasps:
   Synthetic clips are kinematic references (there is no object): the hand teacher tracks them
   with a kinematic wrist.
 
-Each clip is a valid reference-motion file whose robot is the floating hand (`floating_wuji_hand_entity`).
+Each clip is a valid reference-motion file whose robot is the floating hand (`HandSpec.floating`).
 """
 
 from __future__ import annotations
@@ -31,53 +33,63 @@ from coordex.motion.edit import body_as_floating, retime
 from coordex.motion.kinematics import forward_kinematics
 from coordex.motion.library import motion_files
 from coordex.scene import Scene, SceneCfg
-from coordex.scene.names import resolve_values
-from coordex_tasks.robots import (
-  WUJI_JOINT_NAMES,
-  WUJI_OPEN_JOINT_POS,
-  WUJI_PALM_BODY,
-  WUJI_POWER_GRASP,
-  g1_wuji_entity,
-)
+from coordex_tasks.robots import G1_JOINT_NAMES, HANDS, WUJI, HandSpec
+from coordex_tasks.robots.hands import retarget_fingers
 
-CLOSED = WUJI_POWER_GRASP
-HAND_POSES = {
-  "open": {},
-  "power": CLOSED,
-  "preshape": {k: 0.5 * v for k, v in CLOSED.items()},
-  "pinch": {"right_finger1_joint1": 0.9, "right_finger1_joint2": 0.6, "right_finger1_joint3": 0.5,
-            "right_finger1_joint4": 0.5, "right_finger2_joint1": 0.8, "right_finger2_joint3": 0.7,
-            "right_finger2_joint4": 0.5, "right_finger[3-5]_joint1": 0.2},
-  "hook": {"right_finger[2-5]_joint1": 0.3, "right_finger[2-5]_joint3": 1.2, "right_finger[2-5]_joint4": 1.0},
-}
-"""Named finger poses over the open hand ({pattern: rad})."""
+HAND_POSES = WUJI.library_poses
+"""The WUJI hand's named finger poses ({pattern: rad} over the open hand)."""
 
 
-def _pose(values: dict[str, float], limits: np.ndarray) -> np.ndarray:
-  pose = np.zeros(len(WUJI_JOINT_NAMES))
-  for index, value in resolve_values({**WUJI_OPEN_JOINT_POS, **values}, list(WUJI_JOINT_NAMES), "joint").items():
-    pose[index] = value
-  return np.clip(pose, limits[:, 0], limits[:, 1])
+def _pose(hand: HandSpec, values: dict[str, float], limits: np.ndarray) -> np.ndarray:
+  """A named pose inside the joint ranges (the WUJI thumb's open stop sits at its range's end)."""
+  return np.clip(hand.pose(values), limits[:, 0], limits[:, 1])
 
 
-def _robot_scene() -> Scene:
-  return Scene(SceneCfg(num_envs=1, entities={"robot": g1_wuji_entity()}), torch.device("cpu"))
+def _robot_scene(hand: HandSpec) -> Scene:
+  return Scene(SceneCfg(num_envs=1, entities={"robot": hand.robot()}), torch.device("cpu"))
 
 
-def _finger_limits(model: mujoco.MjModel) -> np.ndarray:
-  ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"robot/{n}") for n in WUJI_JOINT_NAMES]
+def _finger_limits(model: mujoco.MjModel, hand: HandSpec) -> np.ndarray:
+  ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"robot/{n}") for n in hand.joint_names]
   return np.array([model.jnt_range[j] for j in ids])
 
 
-def demonstration_hand_clips(source, speeds: tuple[float, ...], scene: Scene | None = None) -> list[MotionClip]:
-  """Palm-and-fingers clips of every demonstration in `source`, at each speed."""
-  scene = scene or _robot_scene()
+def recorded_hand(joint_names: tuple[str, ...]) -> HandSpec:
+  """The hand whose joints a recorded robot carries."""
+  for hand in HANDS.values():
+    if set(hand.joint_names) <= set(joint_names):
+      return hand
+  raise ValueError(f"the clip's robot carries none of the known hands {sorted(HANDS)}")
+
+
+def _on_hand(clip: MotionClip, hand: HandSpec) -> MotionClip:
+  """The clip's body motion with `hand`'s fingers (retargeted from the recorded hand's)."""
+  names = clip.robot.joint_names
+  source = recorded_hand(names)
+  if source is hand:
+    return clip
+  body = [names.index(n) for n in G1_JOINT_NAMES]
+  fingers = retarget_fingers(clip.robot.joint_pos[:, [names.index(n) for n in source.joint_names]], source, hand)
+  robot = EntityMotion(
+    (*G1_JOINT_NAMES, *hand.joint_names),
+    np.concatenate([clip.robot.joint_pos[:, body], fingers], axis=1).astype(np.float32),
+    np.concatenate([clip.robot.joint_vel[:, body], np.gradient(fingers, axis=0) * clip.fps], axis=1).astype(np.float32),
+    clip.robot.root,
+  )
+  return MotionClip(clip.fps, robot, {}, {**clip.meta, "fingers_retargeted_from": source.name})
+
+
+def demonstration_hand_clips(source, speeds: tuple[float, ...], scene: Scene | None = None,
+                             hand: HandSpec = WUJI) -> list[MotionClip]:
+  """Palm-and-fingers clips of `hand` for every demonstration in `source`, at each speed; `scene` holds
+  the G1 carrying that hand (built when not given)."""
+  scene = scene or _robot_scene(hand)
   out = []
   for path in motion_files(source):
-    clip = load_clip(path, fps=60, joint_names=tuple(scene["robot"].joint_names))
+    clip = _on_hand(load_clip(path, fps=60), hand)
     kin = forward_kinematics(clip, scene.mj_model)
-    hand = body_as_floating(clip, kin, WUJI_PALM_BODY, WUJI_JOINT_NAMES, meta={"source": path.name})
-    out += [hand if speed == 1.0 else retime(hand, speed) for speed in speeds]
+    floating = body_as_floating(clip, kin, hand.palm_body, hand.joint_names, meta={"source": path.name})
+    out += [floating if speed == 1.0 else retime(floating, speed) for speed in speeds]
   return out
 
 
@@ -107,8 +119,9 @@ def _world_ang_vel(quat: np.ndarray, fps: int) -> np.ndarray:
 
 
 def synthetic_hand_clip(rng: np.random.Generator, palm_pos: np.ndarray, palm_quat: np.ndarray, limits: np.ndarray,
-                        duration_s: float, fps: int = 60) -> MotionClip:
-  """A kinematic clip: the palm drifting around (palm_pos, palm_quat), the fingers through random hand poses."""
+                        duration_s: float, fps: int = 60, hand: HandSpec = WUJI) -> MotionClip:
+  """A kinematic clip: the palm drifting around (palm_pos, palm_quat), the fingers through random poses of
+  `hand.library_poses`; `limits` (joints, 2) are the finger joints' ranges."""
   T = int(round(duration_s * fps))
   t = np.arange(T) / fps
   pos = np.tile(palm_pos, (T, 1)).astype(float)
@@ -122,13 +135,13 @@ def synthetic_hand_clip(rng: np.random.Generator, palm_pos: np.ndarray, palm_qua
   delta = _quat_from_rotvec(rotvec)
   for k in range(T):
     mujoco.mju_mulQuat(quat[k], palm_quat, delta[k])
-  names = list(HAND_POSES)
-  fingers = np.zeros((T, len(WUJI_JOINT_NAMES)))
-  current = _pose({}, limits)
+  names = list(hand.library_poses)
+  fingers = np.zeros((T, len(hand.joint_names)))
+  current = _pose(hand, {}, limits)
   k = 0
   sequence = []
   while k < T:
-    goal = _pose(HAND_POSES[names[rng.integers(len(names))]], limits)
+    goal = _pose(hand, hand.library_poses[names[rng.integers(len(names))]], limits)
     goal = np.clip(goal + rng.uniform(-0.05, 0.05, goal.shape), limits[:, 0], limits[:, 1])
     move, hold = int(rng.uniform(0.3, 0.8) * fps), int(rng.uniform(0.3, 1.0) * fps)
     s = np.linspace(0.0, 1.0, move, endpoint=False)
@@ -139,7 +152,7 @@ def synthetic_hand_clip(rng: np.random.Generator, palm_pos: np.ndarray, palm_qua
     current = goal
     sequence.append(goal.round(3).tolist())
   robot = EntityMotion(
-    WUJI_JOINT_NAMES, fingers.astype(np.float32), (np.gradient(fingers, axis=0) * fps).astype(np.float32),
+    hand.joint_names, fingers.astype(np.float32), (np.gradient(fingers, axis=0) * fps).astype(np.float32),
     RootMotion(pos.astype(np.float32), quat.astype(np.float32), (np.gradient(pos, axis=0) * fps).astype(np.float32),
                _world_ang_vel(quat, fps).astype(np.float32)),
   )
@@ -147,24 +160,25 @@ def synthetic_hand_clip(rng: np.random.Generator, palm_pos: np.ndarray, palm_qua
 
 
 def build_hand_library(source, out: Path, seed: int = 0, speeds: tuple[float, ...] = (0.8, 1.0, 1.25),
-                       synthetic: int = 40, synthetic_s: tuple[float, float] = (6.0, 10.0)) -> dict:
-  """Write the library's clips into `out` (hand_<k>.npz) and `library.json`; returns that summary."""
+                       synthetic: int = 40, synthetic_s: tuple[float, float] = (6.0, 10.0), hand: HandSpec = WUJI) -> dict:
+  """Write `hand`'s library clips into `out` (hand_<k>.npz) and `library.json`; returns that summary."""
   if synthetic < 0 or not speeds or min(speeds) <= 0:
     raise ValueError(f"synthetic={synthetic} must be >= 0 and speeds {speeds} positive")
-  scene = _robot_scene()
-  limits = _finger_limits(scene.mj_model)
-  clips = demonstration_hand_clips(source, speeds, scene)
+  scene = _robot_scene(hand)
+  limits = _finger_limits(scene.mj_model, hand)
+  clips = demonstration_hand_clips(source, speeds, scene, hand)
   rng = np.random.default_rng(seed)
   for _ in range(synthetic):
     donor = clips[rng.integers(len(clips))]
     frame = rng.integers(donor.num_frames)
     clips.append(synthetic_hand_clip(rng, donor.robot.root.pos[frame].astype(float),
-                                     donor.robot.root.quat[frame].astype(float), limits, rng.uniform(*synthetic_s)))
+                                     donor.robot.root.quat[frame].astype(float), limits, rng.uniform(*synthetic_s),
+                                     hand=hand))
   out.mkdir(parents=True, exist_ok=True)
   for k, clip in enumerate(clips):
     save_clip(clip, out / f"hand_{k:03d}.npz")
   summary = {
-    "clips": len(clips), "from_demonstrations": len(clips) - synthetic, "synthetic": synthetic,
+    "hand": hand.name, "clips": len(clips), "from_demonstrations": len(clips) - synthetic, "synthetic": synthetic,
     "seconds": round(sum(c.duration_s for c in clips), 2), "speeds": list(speeds), "seed": seed,
   }
   (out / "library.json").write_text(json.dumps(summary, indent=2))

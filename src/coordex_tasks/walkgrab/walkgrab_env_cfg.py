@@ -41,6 +41,11 @@ bottle's spot on the table (x +-8 cm, y -3..0 cm, any yaw) are drawn per episode
 
 The priors default to the shipped ones under assets/priors (`actions.body.prior=`, `actions.hand.prior=`
 take any distillation run's `<run>/prior`).
+
+WalkGrabDex3 is the same task on the G1 + Dex3-1 (paper App. Real-World Demos): the body prior is the
+WUJI robot's (it reads the 29 body joints only), the hand prior is a Dex3-1 one (HandPriorDex3, 12-d:
+the residual interface is unchanged), and every hand term reads the Dex3-1's three fingertips, palm and
+grasp pose. Its observation is 618 - 39 (hand prior input 27, not 66) - 6 (3 fingertip forces, not 5) = 573.
 """
 
 from __future__ import annotations
@@ -70,44 +75,56 @@ from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
 from coordex.train.agent_cfg import PpoRunnerCfg
 from coordex_tasks.objects import BOTTLE_HEIGHT, SIDE_TABLE_HEIGHT
-from coordex_tasks.priors.downstream_obs import BodyPriorInputObs, BodyPriorMeanObs, HandPriorInputObs, HandPriorMeanObs
-from coordex_tasks.robots import (
-  WUJI_FINGER_NAMES,
-  WUJI_FINGERTIP_SITES,
-  WUJI_PALM_BODY,
-  WUJI_PALM_SITE,
-  WUJI_POWER_GRASP,
-  fingertip_contact_sensors,
-  g1_wuji_entity,
+from coordex_tasks.priors.downstream_obs import (
+  BodyPriorInputObs,
+  BodyPriorMeanObs,
+  HandPriorInputObs,
+  HandPriorMeanObs,
+  hand_prior_input_obs,
 )
+from coordex_tasks.robots import DEX3, WUJI, HandSpec
 from coordex_tasks.loco_manipulation import (
   PriorCriticObs,
   TABLE_CONTACT_SENSORS,
   LastActionObs,
   PriorLatentActions,
   grasp_task_sim,
+  on_hand,
   residual_agent,
   table_contact_sensors,
+  with_hand_object,
 )
 from coordex_tasks.scenes import walkgrab_scene
 from coordex_tasks.walkgrab import mdp as walkgrab
 
-HAND = HandObjectCfg(
-  object="bottle", tip_sites=WUJI_FINGERTIP_SITES,
-  tip_sensors=tuple(f"{finger}_tip_contact" for finger in WUJI_FINGER_NAMES),
-  palm_site=WUJI_PALM_SITE, palm_body=WUJI_PALM_BODY, rest_height=SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT / 2,
-)
-"""The WUJI hand and the bottle: the grasp predicate's geometry and thresholds (10 cm, 1 N, 2 tips)."""
+
+def walkgrab_hand_object(hand: HandSpec) -> HandObjectCfg:
+  """`hand` and the bottle: the grasp predicate's geometry and thresholds (10 cm, 1 N, 2 tips)."""
+  return HandObjectCfg(
+    object="bottle", tip_sites=hand.fingertip_sites, tip_sensors=hand.tip_sensors, palm_site=hand.palm_site,
+    palm_body=hand.palm_body, palm_normal=hand.palm_normal, rest_height=SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT / 2,
+  )
+
+
+def thumb_grasp_pose(hand: HandSpec) -> tuple[float, ...]:
+  """The power grasp's thumb joints (the thumb-opposition term's targets)."""
+  pose = hand.pose(hand.power_grasp)
+  return tuple(float(pose[hand.joint_names.index(j)]) for j in hand.thumb_joints)
+
+
+HAND = walkgrab_hand_object(WUJI)
+"""The WUJI hand and the bottle."""
 _HAND = {"hand": HAND}
-THUMB_JOINTS = tuple(f"right_finger1_joint{k}" for k in range(1, 5))
-OTHER_FINGER_JOINTS = tuple(f"right_finger{f}_joint{k}" for f in range(2, 6) for k in range(1, 5))
-THUMB_GRASP_POSE = tuple(WUJI_POWER_GRASP[j] for j in THUMB_JOINTS)
+THUMB_JOINTS = WUJI.thumb_joints
+OTHER_FINGER_JOINTS = WUJI.other_finger_joints
+THUMB_GRASP_POSE = thumb_grasp_pose(WUJI)
 SUCCESS_X = 2.0
 SUCCESS_LIFT = 0.02
 
-def walkgrab_task_scene() -> SceneCfg:
-  scene = walkgrab_scene(g1_wuji_entity(), num_envs=4096)
-  scene.contact_sensors = (*scene.contact_sensors, *fingertip_contact_sensors("bottle/body"),
+
+def walkgrab_task_scene(hand: HandSpec = WUJI) -> SceneCfg:
+  scene = walkgrab_scene(hand.robot(), num_envs=4096)
+  scene.contact_sensors = (*scene.contact_sensors, *hand.contact_sensors("bottle/body"),
                            *table_contact_sensors("side_table/table"))
   return scene
 
@@ -136,7 +153,7 @@ class HandObjectObs(ObsGroupCfg):
   tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors},
                                 noise=UniformNoiseCfg(-0.5, 0.5))
   bottle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
-                                      params={"entity": "bottle", "body": "body", "frame_body": WUJI_PALM_BODY},
+                                      params={"entity": "bottle", "body": "body", "frame_body": HAND.palm_body},
                                       noise=UniformNoiseCfg(-0.01, 0.01))
 
 
@@ -155,7 +172,7 @@ class CriticObs(PriorCriticObs):
 
   tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors})
   bottle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
-                                      params={"entity": "bottle", "body": "body", "frame_body": WUJI_PALM_BODY})
+                                      params={"entity": "bottle", "body": "body", "frame_body": HAND.palm_body})
   bottle_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params={"entity": "bottle", "body": "body"})
   table_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params={"entity": "side_table", "body": "table"})
   body_prior_mean: ObsTermCfg = term(ObsTermCfg, func=prior_mean, params={"term": "body"})
@@ -285,3 +302,51 @@ class WalkGrabCfg(TaskCfg, task="WalkGrab"):
   profiles: WalkGrabProfiles = field(default_factory=WalkGrabProfiles)
   agent: PpoRunnerCfg = field(default_factory=walkgrab_agent)
   cpu_num_envs: int = 4
+
+
+# -- the Dex3-1 variant --------------------------------------------------------------------------------------
+
+DEX3_HAND = walkgrab_hand_object(DEX3)
+"""The Dex3-1 hand and the bottle."""
+
+
+def _on_dex3(obs: HandObjectObs | CriticObs) -> None:
+  obs.tip_forces.params["sensors"] = DEX3.tip_sensors
+  obs.bottle_pose_palm.params["frame_body"] = DEX3.palm_body
+
+
+def dex3_observations() -> WalkGrabObservations:
+  obs = WalkGrabObservations(hand_prior=hand_prior_input_obs(DEX3))
+  on_hand(obs.critic, DEX3)
+  for group in (obs.hand_object, obs.critic):
+    _on_dex3(group)
+  return obs
+
+
+def dex3_rewards() -> WalkGrabRewards:
+  rewards = with_hand_object(WalkGrabRewards(), DEX3_HAND)
+  rewards.thumb_opposition.params.update(joint_names=DEX3.thumb_joints, targets=thumb_grasp_pose(DEX3))
+  rewards.others_open.params["joint_names"] = DEX3.other_finger_joints
+  return rewards
+
+
+def dex3_actions() -> WalkGrabActions:
+  actions = WalkGrabActions()
+  actions.hand.prior = "priors/hand_dex3/prior"
+  return actions
+
+
+@dataclass
+class WalkGrabDex3Cfg(WalkGrabCfg, task="WalkGrabDex3"):
+  """WalkGrab on the G1 + Dex3-1. No Dex3-1 hand prior is shipped: give a HandPriorDex3 run's prior
+  (`actions.hand.prior=logs/hand_prior_dex3/<run>/prior`), or run `coordex-pipeline task=WalkGrabDex3`."""
+
+  scene: SceneCfg = field(default_factory=lambda: walkgrab_task_scene(DEX3))
+  actions: WalkGrabActions = field(default_factory=dex3_actions)
+  observations: WalkGrabObservations = field(default_factory=dex3_observations)
+  rewards: WalkGrabRewards = field(default_factory=dex3_rewards)
+  terminations: WalkGrabTerminations = field(
+    default_factory=lambda: with_hand_object(WalkGrabTerminations(), DEX3_HAND))
+  metrics: WalkGrabMetrics = field(default_factory=lambda: with_hand_object(WalkGrabMetrics(), DEX3_HAND))
+  profiles: WalkGrabProfiles = field(default_factory=lambda: with_hand_object(WalkGrabProfiles(), DEX3_HAND))
+  agent: PpoRunnerCfg = field(default_factory=lambda: residual_agent("walkgrab_dex3"))
