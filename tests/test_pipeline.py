@@ -163,7 +163,9 @@ def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task,
   assert json.loads((run / "task.json").read_text())["task"] == task
 
 
-def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_on_the_shipped_body_prior(tmp_path):
+def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_and_its_policy_exports_a_replayable_trajectory(tmp_path):
+  """The Dex3-1 chain on the shipped body prior; then the hardware-replay export of its (tiny) policy: the 29
+  body joints and the 7 Dex3-1 joints, which native MuJoCo replays open loop on the G1 + Dex3-1."""
   root = tmp_path / "walkgrab_dex3"
   pipeline_cli.main(["task=WalkGrabDex3", "preset=tiny", f"root={root}", "device=cpu",
                      "shipped=leg_controller,demos,body_teacher,body_prior"])
@@ -178,3 +180,23 @@ def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_on_the_shipped_b
   assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in task["overrides"]
   prior = json.loads((Path(table["hand_prior"]["artifact"]) / "prior" / "prior.json").read_text())
   assert prior["latent_dim"] == 12
+
+  import numpy as np
+
+  from coordex.cli import play as play_cli
+  from coordex.envs import ManagerBasedRlEnv, make_task_cfg
+  from coordex.train.overrides import apply_overrides
+  from coordex.train.trajectory import load_trajectory, native_model, replay_open_loop
+  from coordex_tasks.robots import DEX3, G1_JOINT_NAMES
+
+  out = tmp_path / "walkgrab_dex3.npz"
+  play_cli.main([f"checkpoint={table['walkgrab_dex3']['artifact']}", "steps=36", f"export={out}", "device=cpu"])
+  traj = load_trajectory(out)
+  assert traj.joint_names == [*G1_JOINT_NAMES, *DEX3.joint_names] and traj.target.shape == (36, 36)
+  env = ManagerBasedRlEnv(apply_overrides(make_task_cfg("WalkGrabDex3"), [*task["overrides"], "scene.num_envs=1",
+                                                                           "device=cpu"]))
+  replayed = replay_open_loop(traj, native_model(env, 0))
+  # The first 1/3 s open loop. The tiny policy flails; once a limb strikes another (the hand the hip) native
+  # MuJoCo's and MuJoCo-Warp's contact differ and the replay departs (docs/hands.md).
+  assert np.abs(replayed[:20] - traj.measured[:20]).max() < 1e-4
+  assert np.abs(np.diff(traj.measured, axis=0)).max() > 1e-3  # the joints moved
