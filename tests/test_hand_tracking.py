@@ -104,3 +104,18 @@ def test_hand_tracking_trains_end_to_end_on_the_cpu(library, tmp_path):
   assert {"fingertips_mm", "thumb_tip_mm", "palm_mm", "level2_mm"} <= set(result.metrics)
   assert 0.0 <= result.metrics["palm_mm"] < 1.0  # the wrist is kinematic: only the fingers miss
   assert result.metrics["fingertips_mm"] > result.metrics["palm_mm"]
+
+
+def test_evaluation_reports_each_clips_episodes_and_completion(library):
+  """Per-clip completion (the teacher goal is >= 95% on every clip) adds up to the overall failure rate."""
+  from coordex.train.evaluate import evaluate
+
+  cfg = _cfg(library, num_envs=4)
+  cfg.episode_length_s = 1.0
+  result = evaluate(cfg, None, None, episodes=12)  # zero finger actions: some clips fail their keypoint checks
+  assert result.failure_rate > 0
+  files = sorted(p.name for p in library.glob("*.npz"))
+  assert sorted(result.clips) == files
+  assert sum(c["episodes"] for c in result.clips.values()) == result.episodes
+  failed = sum(c["episodes"] * (1 - c["completion"]) for c in result.clips.values() if c["episodes"])
+  assert failed == pytest.approx(result.failure_rate * result.episodes)

@@ -53,6 +53,14 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  ended by {key:<31} {value:.4f}")
   for key, value in result.metrics.items():
     print(f"  {key:<40} {value:.4f}")
+  if result.clips:
+    rated = {name: c for name, c in result.clips.items() if c["completion"] is not None}
+    print(f"  clips tracked {len(rated)} of {len(result.clips)}", end="")
+    if rated:
+      worst = min(rated, key=lambda name: rated[name]["completion"])
+      print(f"; lowest completion {rated[worst]['completion']:.3f} ({worst}, {rated[worst]['episodes']} episodes)")
+    else:
+      print()
   if opts["plots"]:
     from coordex.managers.profile import plot_profile
 

@@ -3,7 +3,9 @@
 Metrics come from what the env logs as episodes end (`Metrics/...`, e.g. the velocity command's
 tracking error; `Episode_Termination/...`, the share of episodes each termination ended): each is
 the mean over the episodes that ended in a step, so it is weighted by their count here to give a
-per-episode mean. A task's `profiles` are recorded over every step of every running episode.
+per-episode mean. A task's `profiles` are recorded over every step of every running episode. A task
+that tracks reference motions (a `MotionCommand` named `motion`) also gets each clip's episodes and
+completion rate (1 - its failure rate), by the clip an episode tracked.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from coordex.envs.registry import TaskCfg
 from coordex.envs.rl_env import ManagerBasedRlEnv
 from coordex.envs.rsl_rl_wrapper import RslRlVecEnv
 from coordex.managers.profile import ProfileRecorder
+from coordex.mdp.motion_command import MotionCommand
 from coordex.train.overrides import apply_overrides
 from coordex.train.play import load_policy
 
@@ -39,6 +42,9 @@ class EvalResult:
   """Share of the episodes that each termination term ended (several may end one episode)."""
   profiles: dict[str, dict] = field(default_factory=dict)
   """The task's binned profiles (coordex.managers.profile), by name."""
+  clips: dict[str, dict] = field(default_factory=dict)
+  """For a motion-tracking task, by clip file name: {"episodes": ended episodes that tracked it, "completion":
+  the share of them not ended by a failure (None for a clip no episode tracked)}."""
 
   def to_dict(self) -> dict:
     return asdict(self)
@@ -67,10 +73,17 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   returns, lengths, failures, successes = [], [], 0, 0
   weighted: dict[str, float] = {}
   profiles = ProfileRecorder(cfg.profiles, env)
+  motion = env.command_manager.terms.get("motion")
+  if not isinstance(motion, MotionCommand):
+    motion = None
+  else:
+    clip_episodes = torch.zeros(motion.library.num_clips, device=env.device)
+    clip_failures = torch.zeros_like(clip_episodes)
   obs = vec_env.get_observations()
   with torch.inference_mode():
     for _ in range(max_steps):
       lengths_before = env.episode_length_buf.clone()
+      tracked = motion.clip.clone() if motion is not None else None  # a finished world resamples in the step
       obs, reward, dones, extras = vec_env.step(policy(obs))
       succeeded = env.termination_manager.successes & dones.bool()
       terminated = dones.bool() & ~extras["time_outs"] & ~succeeded
@@ -82,6 +95,9 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
         continue
       count = done.numel()
       failures += int(terminated[done].sum())
+      if motion is not None:
+        clip_episodes.index_add_(0, tracked[done], torch.ones(count, device=env.device))
+        clip_failures.index_add_(0, tracked[done], terminated[done].float())
       successes += int(succeeded[done].sum())
       returns += running[done].tolist()
       lengths += ((lengths_before[done] + 1).float() * env.step_dt).tolist()
@@ -105,4 +121,13 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
     terminations={k.removeprefix("Episode_Termination/"): total / n for k, total in weighted.items()
                   if k.startswith("Episode_Termination/")},
     profiles=profiles.results(),
+    clips={} if motion is None else _clip_completion(motion, clip_episodes, clip_failures),
   )
+
+
+def _clip_completion(motion: MotionCommand, episodes: torch.Tensor, failures: torch.Tensor) -> dict[str, dict]:
+  out = {}
+  for k, path in enumerate(motion.library.files):
+    n = int(episodes[k])
+    out[path.name] = {"episodes": n, "completion": None if n == 0 else 1.0 - float(failures[k]) / n}
+  return out
