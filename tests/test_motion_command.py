@@ -125,3 +125,19 @@ def test_adaptive_sampling_draws_starts_where_episodes_failed(env):
   assert 0.85 < in_bin.float().mean() <= 1.0
   assert (starts[:, 1] < lib.clip_length[starts[:, 0]]).all()
   cmd.bin_failures.zero_()
+
+
+def test_from_clip_start_starts_every_draw_at_its_clips_first_frame(env):
+  cmd = env.command_manager.terms["motion"]
+  cmd.sample(torch.arange(2))
+  frames = []
+  cmd.cfg.from_clip_start = True
+  try:
+    for _ in range(20):
+      cmd.sample(torch.arange(2))
+      frames.append(cmd.frame.clone())
+  finally:
+    cmd.cfg.from_clip_start = False
+  assert torch.cat(frames).eq(0).all()
+  cmd.sample(torch.arange(2))
+  assert cmd.frame.gt(0).any()  # drawn inside the clips again

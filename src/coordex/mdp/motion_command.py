@@ -179,6 +179,8 @@ class MotionCommand(CommandTerm):
     local = (bins - self.bin_offset[clip]).float() + torch.rand(n, device=mask.device)
     last = (self.library.clip_length[clip] - 1).float()
     frame = torch.minimum((local / self.bins_per_clip[clip].float() * last).long(), last.long())
+    if self.cfg.from_clip_start:
+      frame = torch.zeros_like(frame)
     self.clip.copy_(torch.where(mask, clip, self.clip))
     self.frame.copy_(torch.where(mask, frame, self.frame))
     self._fresh |= mask
@@ -239,6 +241,9 @@ class MotionCommandCfg(CommandTermCfg):
   """Seconds per adaptive-sampling bin."""
   failure_alpha: float = 0.001
   """Per-step weight of new failures in the bins' moving average."""
+  from_clip_start: bool = False
+  """Start every episode at its clip's first frame (the clip still drawn by the bin weights): for videos
+  and for evaluating whole clips."""
   uniform_ratio: float = 0.1
   """Share of the sampling weight spread evenly over all bins."""
 

@@ -6,21 +6,35 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import torch
+
+from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, yaw_quat
 
 VIDEO_CRF = 30
 """x264 constant rate factor of written videos: renders of a few flat-shaded bodies stay sharp at it and take
 about a third of the space of imageio's default quality."""
 
 
-class WorldRenderer:
-  """Copies one world's qpos from the batched simulation into an MjData and renders it."""
+GHOST_RGBA = (0.3, 0.9, 0.4, 0.35)
+"""Colour of the reference ghost: translucent green."""
 
-  def __init__(self, env, world: int = 0, width: int = 640, height: int = 480, distance: float = 2.2):
+
+class WorldRenderer:
+  """Copies one world's qpos from the batched simulation into an MjData and renders it. In a task that
+  tracks reference motions (a command named `motion`), the reference state of the same world is drawn
+  over it as a translucent ghost (`ghost=False`: not), moved onto the robot's anchor body as the policy's
+  targets are (anchor xy and heading the robot's, height and the rest the reference's)."""
+
+  def __init__(self, env, world: int = 0, width: int = 640, height: int = 480, distance: float | None = None,
+               ghost: bool = True):
     self.env = env
     self.world = world
     self.model = env.scene.mj_model
     self.data = mujoco.MjData(self.model)
     self.renderer = mujoco.Renderer(self.model, height=height, width=width)
+    motion = env.command_manager.terms.get("motion") if ghost else None
+    self.motion = motion if hasattr(motion, "library") and hasattr(motion, "rows") else None
+    self.ghost_data = mujoco.MjData(self.model) if self.motion is not None else None
     self.camera = mujoco.MjvCamera()
     floating = [e for e in env.scene.entities.values() if e.is_floating]
     if floating:
@@ -29,7 +43,8 @@ class WorldRenderer:
     else:
       self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
       self.camera.lookat[:] = self.model.stat.center
-    self.camera.distance = distance
+    # 2.2 m frames the G1; a model without ground (the floating hand) is framed by its own size.
+    self.camera.distance = distance or (2.2 if env.scene.cfg.ground else 2.0 * self.model.stat.extent)
     self.camera.azimuth = 135.0
     self.camera.elevation = -12.0
 
@@ -44,7 +59,36 @@ class WorldRenderer:
   def render(self) -> np.ndarray:
     self.sync()
     self.renderer.update_scene(self.data, camera=self.camera)
+    if self.ghost_data is not None:
+      self._add_ghost()
     return self.renderer.render()
+
+  def _add_ghost(self) -> None:
+    """Append the reference robot's geoms to the scene, translucent."""
+    lib, row = self.motion.library, int(self.motion.rows[self.world])
+    robot = self.env.scene[self.motion.cfg.entity]
+    ghost = self.ghost_data
+    ghost.qpos[:] = self.data.qpos
+    ghost.qpos[robot.joint_qpos_adr.cpu().numpy()] = lib.joint_pos[row].cpu().numpy()
+    if robot.is_floating:
+      m, w = self.motion, self.world
+      ref_anchor_pos, ref_anchor_quat = m.ref_body_pos_w[w, m.anchor], m.ref_body_quat_w[w, m.anchor]
+      anchor_pos = torch.cat([m.robot_body_pos_w[w, m.anchor, :2], ref_anchor_pos[2:]])
+      turn = yaw_quat(quat_mul(m.robot_body_quat_w[w, m.anchor], quat_conjugate(ref_anchor_quat)))
+      a = robot.root_qpos_adr
+      ghost.qpos[a : a + 3] = (anchor_pos + quat_apply(turn, lib.root_pos[row] - ref_anchor_pos)).cpu().numpy()
+      ghost.qpos[a + 3 : a + 7] = quat_mul(turn, lib.root_quat[row]).cpu().numpy()
+    mujoco.mj_kinematics(self.model, ghost)
+    scene = self.renderer.scene
+    first = scene.ngeom
+    mujoco.mjv_addGeoms(self.model, ghost, mujoco.MjvOption(), mujoco.MjvPerturb(), mujoco.mjtCatBit.mjCAT_DYNAMIC,
+                        scene)
+    body_of = self.model.geom_bodyid
+    robot_bodies = set(robot.body_ids.cpu().numpy().tolist())
+    for k in range(first, scene.ngeom):
+      geom = scene.geoms[k]
+      ours = geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and int(body_of[geom.objid]) in robot_bodies
+      geom.rgba[:] = GHOST_RGBA if ours else (0.0, 0.0, 0.0, 0.0)  # only the robot makes the ghost
 
   def close(self) -> None:
     self.renderer.close()
