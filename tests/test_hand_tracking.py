@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -119,3 +120,27 @@ def test_evaluation_reports_each_clips_episodes_and_completion(library):
   assert sum(c["episodes"] for c in result.clips.values()) == result.episodes
   failed = sum(c["episodes"] * (1 - c["completion"]) for c in result.clips.values() if c["episodes"])
   assert failed == pytest.approx(result.failure_rate * result.episodes)
+
+
+def test_videos_draw_the_reference_as_a_ghost_on_the_hand(library):
+  from coordex.utils.render import GHOST_RGBA, WorldRenderer
+
+  env = ManagerBasedRlEnv(_cfg(library, num_envs=1))
+  try:
+    env.reset()
+    plain, ghosted = WorldRenderer(env, ghost=False), WorldRenderer(env)
+    image, ghost_image = plain.render(), ghosted.render()
+    import mujoco
+
+    drawn = plain.renderer.scene.ngeom
+    hand_geoms = sum(plain.renderer.scene.geoms[k].objtype == mujoco.mjtObj.mjOBJ_GEOM for k in range(drawn))
+    added = [ghosted.renderer.scene.geoms[k].rgba for k in range(drawn, ghosted.renderer.scene.ngeom)]
+    ghost = [c for c in added if np.allclose(c, GHOST_RGBA)]
+    assert hand_geoms > 20 and len(ghost) == hand_geoms  # every geom of the hand once more, in the ghost's colour
+    assert all(c[3] == 0 for c in added if not np.allclose(c, GHOST_RGBA))  # anything else added is invisible
+    green = lambda im: ((im[..., 1].astype(int) - im[..., 0]) > 40).sum()  # noqa: E731
+    assert green(ghost_image) > green(image) + 100  # the ghost tints the hand green
+    plain.close()
+    ghosted.close()
+  finally:
+    env.close()
