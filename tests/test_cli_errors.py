@@ -31,6 +31,16 @@ def test_missing_motion_files_stop_before_the_env_is_built(tmp_path):
   assert not any(tmp_path.iterdir())
 
 
+def test_reference_clips_of_another_robot_are_refused_by_the_tracking_teachers(tmp_path):
+  demos = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab"
+  # The whole robot's demonstrations given to the floating hand's teacher, and to the Dex3-1 hand's.
+  _fails(train_cli.main, ["task=HandTracking", f"commands.motion.motions={demos}", f"log_root={tmp_path}", "device=cpu"],
+         "walkgrab_s0_000.npz", "has 49 joints, the robot has 20")
+  _fails(train_cli.main, ["task=HandTrackingDex3", f"commands.motion.motions={demos}", f"log_root={tmp_path}",
+                          "device=cpu"], "has 49 joints, the robot has 7")
+  assert not any(tmp_path.iterdir())
+
+
 def test_a_missing_teacher_stops_a_distillation_run_before_the_env_is_built(tmp_path):
   _fails(train_cli.main, ["task=BodyPrior", f"agent.teacher={tmp_path / 'gone'}", f"log_root={tmp_path}", "device=cpu"],
          "agent.teacher=", "no such run folder or checkpoint")
