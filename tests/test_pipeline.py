@@ -190,13 +190,11 @@ def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_and_its_policy_e
   from coordex_tasks.robots import DEX3, G1_JOINT_NAMES
 
   out = tmp_path / "walkgrab_dex3.npz"
-  play_cli.main([f"checkpoint={table['walkgrab_dex3']['artifact']}", "steps=36", f"export={out}", "device=cpu"])
+  play_cli.main([f"checkpoint={table['walkgrab_dex3']['artifact']}", "steps=60", f"export={out}", "device=cpu"])
   traj = load_trajectory(out)
-  assert traj.joint_names == [*G1_JOINT_NAMES, *DEX3.joint_names] and traj.target.shape == (36, 36)
+  assert traj.joint_names == [*G1_JOINT_NAMES, *DEX3.joint_names] and traj.target.shape == (60, 36)
   env = ManagerBasedRlEnv(apply_overrides(make_task_cfg("WalkGrabDex3"), [*task["overrides"], "scene.num_envs=1",
                                                                            "device=cpu"]))
   replayed = replay_open_loop(traj, native_model(env, 0))
-  # The first 1/3 s open loop. The tiny policy flails; once a limb strikes another (the hand the hip) native
-  # MuJoCo's and MuJoCo-Warp's contact differ and the replay departs (docs/hands.md).
-  assert np.abs(replayed[:20] - traj.measured[:20]).max() < 1e-4
+  assert np.abs(replayed - traj.measured).max() < 1e-3  # 1 s open loop (measured: under 1e-5 rad)
   assert np.abs(np.diff(traj.measured, axis=0)).max() > 1e-3  # the joints moved

@@ -157,11 +157,24 @@ def native_model(env, world: int = 0) -> mujoco.MjModel:
   return mjm
 
 
-def replay_open_loop(traj: JointTrajectory, mjm: mujoco.MjModel) -> np.ndarray:
+REPLAY_SOLVER_ITERATIONS = 100
+"""Newton iterations of the native replay's constraint solver (line search as many). At the grasp physics'
+20, native MuJoCo departed from the MuJoCo-Warp recording by 0.03 rad within one step in the first second
+(G1WujiVelocity); with 50 or more it stays within 1e-5 rad for 1 s and 1.1e-4 rad for 2 s."""
+
+
+def replay_open_loop(traj: JointTrajectory, mjm: mujoco.MjModel,
+                     solver_iterations: int | None = REPLAY_SOLVER_ITERATIONS) -> np.ndarray:
   """(T, J) joint positions when native MuJoCo starts from the recorded state and receives the recorded
-  targets open loop, `substeps` physics steps per row."""
+  targets open loop, `substeps` physics steps per row. The solver's iteration caps are raised to
+  `solver_iterations` on a copy of the model (None: the model's own), so each step's contact problem is
+  solved to convergence as in the recording."""
   if traj.initial_qpos is None:
     raise ValueError("this trajectory has no initial state (a .csv export); replay a .npz export")
+  if solver_iterations is not None:
+    mjm = copy.deepcopy(mjm)
+    mjm.opt.iterations = max(mjm.opt.iterations, solver_iterations)
+    mjm.opt.ls_iterations = max(mjm.opt.ls_iterations, solver_iterations)
   data = mujoco.MjData(mjm)
   data.qpos[:], data.qvel[:] = traj.initial_qpos, traj.initial_qvel
   names = traj.joint_names
