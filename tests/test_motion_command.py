@@ -3,6 +3,7 @@ relative targets and adaptive start sampling."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import torch
 from coordex import mdp
 from coordex.envs import ManagerBasedRlEnv
 from coordex.managers import EventTermCfg, TerminationTermCfg, term
-from coordex.utils.math import quat_angle
+from coordex.utils.math import quat_angle, quat_mul
 from coordex_tasks.demos.walkgrab import WalkGrabDemoCfg
 from coordex_tasks.robots import G1_JOINT_NAMES
 from coordex_tasks.velocity.g1_wuji_env_cfg import G1WujiVelocityCommands, G1WujiVelocityEvents
@@ -141,3 +142,33 @@ def test_from_clip_start_starts_every_draw_at_its_clips_first_frame(env):
   assert torch.cat(frames).eq(0).all()
   cmd.sample(torch.arange(2))
   assert cmd.frame.gt(0).any()  # drawn inside the clips again
+
+
+def test_relative_targets_move_the_reference_onto_a_shifted_and_turned_robot(env):
+  """The robot displaced from its reference by a turn about the vertical, an xy shift and a rise: the
+  targets take the anchor's xy and heading from the robot and its height from the reference, so they
+  coincide with the robot's bodies, lowered by the rise."""
+  cmd = env.command_manager.terms["motion"]
+  env.reset(seed=5)
+  robot = env.scene["robot"]
+  a = robot.root_qpos_adr
+  turn, shift = 0.7, torch.tensor([0.3, -0.2, 0.05])
+  half = torch.tensor([math.cos(turn / 2), 0.0, 0.0, math.sin(turn / 2)])
+  cmd.frame -= 1  # the frame the robot was written at
+  qpos = env.sim.qpos.clone()
+  qpos[:, a : a + 3] += shift
+  qpos[:, a + 3 : a + 7] = quat_mul(half.expand(qpos.shape[0], 4), qpos[:, a + 3 : a + 7])
+  env.sim.qpos.copy_(qpos)  # a turn about the root: every body turns about the pelvis
+  env.sim.forward()
+  rel_pos, rel_quat = cmd.relative_targets()
+  root = qpos[:, None, a : a + 3] - shift
+  ref = cmd.library.body_pos_w[cmd.rows]
+  c, s = math.cos(turn), math.sin(turn)
+  rotated = torch.stack([c * (ref[..., 0] - root[..., 0]) - s * (ref[..., 1] - root[..., 1]),
+                         s * (ref[..., 0] - root[..., 0]) + c * (ref[..., 1] - root[..., 1]),
+                         ref[..., 2] - root[..., 2]], dim=-1) + root
+  expected = rotated + torch.tensor([shift[0], shift[1], 0.0])  # the rise is not taken over
+  torch.testing.assert_close(rel_pos, expected, atol=1e-4, rtol=0)
+  torch.testing.assert_close(rel_pos, cmd.robot_body_pos_w - torch.tensor([0.0, 0.0, 0.05]), atol=1e-4, rtol=0)
+  assert quat_angle(rel_quat, cmd.robot_body_quat_w).max() < 1e-3
+  cmd.frame += 1
