@@ -139,16 +139,18 @@ class MotionCommand(CommandTerm):
 
   def relative_targets(self) -> tuple[torch.Tensor, torch.Tensor]:
     """(N, B, 3) positions and (N, B, 4) orientations of the reference bodies moved onto the robot's anchor."""
-    ref_pos, ref_quat = self.ref_body_pos_w, self.ref_body_quat_w
-    ref_anchor_pos, ref_anchor_quat = ref_pos[:, self.anchor], ref_quat[:, self.anchor]
+    return self.onto_robot_anchor(self.ref_body_pos_w, self.ref_body_quat_w)
+
+  def onto_robot_anchor(self, pos: torch.Tensor, quat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Reference-frame poses (N, K, 3) and (N, K, 4), world frame, moved as the reference's anchor is moved
+    onto the robot's: the anchor's xy and heading become the robot anchor's, its height stays."""
+    ref_anchor_pos, ref_anchor_quat = self.ref_body_pos_w[:, self.anchor], self.ref_body_quat_w[:, self.anchor]
     robot_anchor_pos = self.robot_body_pos_w[:, self.anchor]
     robot_anchor_quat = self.robot_body_quat_w[:, self.anchor]
     delta_pos = torch.cat([robot_anchor_pos[:, :2], ref_anchor_pos[:, 2:]], dim=1)
     delta_quat = yaw_quat(quat_mul(robot_anchor_quat, quat_conjugate(ref_anchor_quat)))
-    B = ref_pos.shape[1]
-    dq = delta_quat[:, None].expand(-1, B, -1)
-    pos = delta_pos[:, None] + quat_apply(dq, ref_pos - ref_anchor_pos[:, None])
-    return pos, quat_mul(dq, ref_quat)
+    dq = delta_quat[:, None].expand(-1, pos.shape[1], -1)
+    return delta_pos[:, None] + quat_apply(dq, pos - ref_anchor_pos[:, None]), quat_mul(dq, quat)
 
   # -- sampling --------------------------------------------------------------------------------
   def _record_failures(self, mask: torch.Tensor) -> None:

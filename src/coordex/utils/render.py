@@ -6,9 +6,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import torch
-
-from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, yaw_quat
 
 VIDEO_CRF = 30
 """x264 constant rate factor of written videos: renders of a few flat-shaded bodies stay sharp at it and take
@@ -35,6 +32,9 @@ class WorldRenderer:
     motion = env.command_manager.terms.get("motion") if ghost else None
     self.motion = motion if hasattr(motion, "library") and hasattr(motion, "rows") else None
     self.ghost_data = mujoco.MjData(self.model) if self.motion is not None else None
+    self.ghost_bodies = (set(env.scene[self.motion.cfg.entity].body_ids.cpu().numpy().tolist())
+                         if self.motion is not None else set())
+    """The tracked robot's bodies: only their geoms make the ghost."""
     self.camera = mujoco.MjvCamera()
     floating = [e for e in env.scene.entities.values() if e.is_floating]
     if floating:
@@ -71,23 +71,19 @@ class WorldRenderer:
     ghost.qpos[:] = self.data.qpos
     ghost.qpos[robot.joint_qpos_adr.cpu().numpy()] = lib.joint_pos[row].cpu().numpy()
     if robot.is_floating:
-      m, w = self.motion, self.world
-      ref_anchor_pos, ref_anchor_quat = m.ref_body_pos_w[w, m.anchor], m.ref_body_quat_w[w, m.anchor]
-      anchor_pos = torch.cat([m.robot_body_pos_w[w, m.anchor, :2], ref_anchor_pos[2:]])
-      turn = yaw_quat(quat_mul(m.robot_body_quat_w[w, m.anchor], quat_conjugate(ref_anchor_quat)))
+      rows = self.motion.rows
+      pos, quat = self.motion.onto_robot_anchor(lib.root_pos[rows][:, None], lib.root_quat[rows][:, None])
       a = robot.root_qpos_adr
-      ghost.qpos[a : a + 3] = (anchor_pos + quat_apply(turn, lib.root_pos[row] - ref_anchor_pos)).cpu().numpy()
-      ghost.qpos[a + 3 : a + 7] = quat_mul(turn, lib.root_quat[row]).cpu().numpy()
+      ghost.qpos[a : a + 3] = pos[self.world, 0].cpu().numpy()
+      ghost.qpos[a + 3 : a + 7] = quat[self.world, 0].cpu().numpy()
     mujoco.mj_kinematics(self.model, ghost)
     scene = self.renderer.scene
     first = scene.ngeom
     mujoco.mjv_addGeoms(self.model, ghost, mujoco.MjvOption(), mujoco.MjvPerturb(), mujoco.mjtCatBit.mjCAT_DYNAMIC,
                         scene)
-    body_of = self.model.geom_bodyid
-    robot_bodies = set(robot.body_ids.cpu().numpy().tolist())
     for k in range(first, scene.ngeom):
       geom = scene.geoms[k]
-      ours = geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and int(body_of[geom.objid]) in robot_bodies
+      ours = geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and int(self.model.geom_bodyid[geom.objid]) in self.ghost_bodies
       geom.rgba[:] = GHOST_RGBA if ours else (0.0, 0.0, 0.0, 0.0)  # only the robot makes the ghost
 
   def close(self) -> None:

@@ -36,7 +36,7 @@ from coordex_tasks.robots.wuji_hand import (
   wuji_hand_entity,
 )
 from coordex_tasks.robots.floating_hand import write_wrist_state
-from coordex_tasks.robots.hands import DEX3, HANDS, WUJI, HandSpec, fingertip_contact_sensors, hand_spec
+from coordex_tasks.robots.hands import DEX3, HANDS, WUJI, HandSpec, fingertip_contact_sensors
 
 __all__ = [
   "G1_ACTION_SCALE",
@@ -76,5 +76,4 @@ __all__ = [
   "HANDS",
   "WUJI",
   "HandSpec",
-  "hand_spec",
 ]

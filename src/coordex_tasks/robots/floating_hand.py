@@ -13,6 +13,8 @@ from collections.abc import Callable
 import mujoco
 import torch
 
+from coordex.utils.math import quat_apply_inverse
+
 FLOATING_ROOT_ARMATURE = 1.0e3
 """Inertia added to the floating hand's free joint [kg, kg m^2]: contact and gravity forces of a few
 newtons move a 1000 kg root by microns per control step, so it coasts at the written velocity."""
@@ -41,11 +43,5 @@ def write_wrist_state(
   sim.qpos[rows, q : q + 3] = pos
   sim.qpos[rows, q + 3 : q + 7] = quat
   sim.qvel[rows, d : d + 3] = lin_vel
-  sim.qvel[rows, d + 3 : d + 6] = _rotate_inverse(quat, ang_vel)
+  sim.qvel[rows, d + 3 : d + 6] = quat_apply_inverse(quat, ang_vel)
 
-
-def _rotate_inverse(quat: torch.Tensor, vec: torch.Tensor) -> torch.Tensor:
-  """vec expressed in the frame of the rotation quat (w, x, y, z): R^T vec."""
-  w, xyz = quat[..., :1], -quat[..., 1:]
-  t = 2.0 * torch.linalg.cross(xyz, vec, dim=-1)
-  return vec + w * t + torch.linalg.cross(xyz, t, dim=-1)

@@ -171,12 +171,6 @@ DEX3 = HandSpec(
 HANDS = {hand.name: hand for hand in (WUJI, DEX3)}
 
 
-def hand_spec(name: str) -> HandSpec:
-  if name not in HANDS:
-    raise ValueError(f"unknown hand {name!r}; known: {sorted(HANDS)}")
-  return HANDS[name]
-
-
 def fingertip_contact_sensors(object_body: str, entity: str = "robot", hand: HandSpec = WUJI) -> tuple[ContactSensorCfg, ...]:
   """The hand's fingertip contact sensors against `object_body` (HandSpec.contact_sensors); each reads
   found + net force (4 values), named '<finger>_tip_contact', thumb first."""
