@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+import coordex  # noqa: F401  (chooses the headless GL backend before a test module imports mujoco)
+
 ASSETS = Path(__file__).resolve().parents[1] / "assets"
 TINY_DISTILLATION = ["scene.num_envs=2", "agent.max_iterations=1", "agent.num_steps_per_env=4", "device=cpu"]
 
