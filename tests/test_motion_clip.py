@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 
 import mujoco
 import numpy as np
@@ -67,16 +68,33 @@ def test_clip_round_trips_within_half_a_quantization_step(tmp_path, joints):
       np.testing.assert_allclose(getattr(got.root, key), getattr(motion.root, key), atol=0.5 * step + 1e-6, rtol=0)
 
 
-def test_files_store_quantized_differences_and_version_1_files_still_read(tmp_path, joints):
+def test_files_store_quantized_differences_and_older_versions_still_read(tmp_path, joints):
   clip = _clip(joints)
+  clip.robot.joint_pos[:, 0] = np.linspace(0.0, 50.0, T)  # steps of 45,000 quanta: too wide for int16
   path = save_clip(clip, tmp_path / "a.npz")
+  assert {i.compress_type for i in zipfile.ZipFile(path).infolist()} == {zipfile.ZIP_BZIP2}
   with np.load(path) as data:
-    assert int(data["format_version"]) == 2 and data["robot/joint_pos"].dtype == np.int32
-    # Frame-to-frame differences of round(q / step): their running sum is the trajectory.
+    assert int(data["format_version"]) == 3
+    # Frame-to-frame differences of round(q / step): their running sum is the trajectory; int16
+    # where every difference fits, column by column.
+    assert data["robot/joint_pos"].dtype == np.int32 and data["robot/joint_vel"].dtype == np.int16
+    assert data["robot/joint_pos"].flags.f_contiguous
     decoded = np.cumsum(data["robot/joint_pos"].astype(np.int64), axis=0) * float(data["position_step"])
     np.testing.assert_allclose(decoded, clip.robot.joint_pos, atol=0.5 * POSITION_STEP + 1e-6, rtol=0)
+    v2 = {key: data[key] for key in data.files}
+  # The same clip written again is the same bytes (fixed entry dates), and a version 2 file (the same
+  # differences as int32, deflate) reads to the same trajectories.
+  assert save_clip(clip, tmp_path / "b.npz").read_bytes() == path.read_bytes()
+  v2["format_version"] = np.array(2)
+  v2.update({k: np.ascontiguousarray(v, dtype=np.int32) for k, v in v2.items() if v.dtype == np.int16})
+  np.savez_compressed(tmp_path / "v2.npz", **v2)
+  np.testing.assert_array_equal(load_clip(tmp_path / "v2.npz").robot.joint_vel, load_clip(path).robot.joint_vel)
+  v2["robot/joint_vel"] = v2["robot/joint_vel"].astype(np.int16)
+  np.savez_compressed(tmp_path / "v2_int16.npz", **v2)
+  with pytest.raises(MotionFormatError, match="'robot/joint_vel': has dtype int16, version 2 stores int32"):
+    load_clip(tmp_path / "v2_int16.npz")
   v1 = load_clip(_write(tmp_path, _arrays(joints)), fps=60, joint_names=joints)
-  np.testing.assert_array_equal(v1.robot.joint_pos, clip.robot.joint_pos)
+  np.testing.assert_array_equal(v1.robot.joint_pos, _clip(joints).robot.joint_pos)
 
 
 def test_forward_kinematics_gives_poses_and_velocities_of_every_body(robot_scene, joints):

@@ -7,7 +7,7 @@ files stay small.
 
 Fields of a file (T frames, J joints of an entity; quaternions w, x, y, z; world frame):
 
-    format_version          ()        int, FORMAT_VERSION (version 1 files are read too)
+    format_version          ()        int, FORMAT_VERSION (versions 1 and 2 are read too)
     position_step           ()        float64, quantization step of positions, angles, quaternions
     velocity_step           ()        float64, quantization step of velocities
     fps                     ()        int, frames per second: the control rate of the env that recorded it
@@ -22,11 +22,15 @@ Fields of a file (T frames, J joints of an entity; quaternions w, x, y, z; world
     <entity>/root_ang_vel   (T, 3)    float32, world frame [rad/s] (MuJoCo's free-joint qvel holds it
                                       in the body frame; the recorder rotates it)
 
-Version 2 stores each trajectory field as int32 frame-to-frame differences of round(value / step)
-(the first row holds the first frame): smooth motion then compresses well in the .npz, for an error
-of at most half a step (POSITION_STEP, VELOCITY_STEP: 0.05 mm or mrad, 5 mm/s or mrad/s), far below
-what tracking resolves (its reward sigmas are centimetres and metres per second). Version 1 stored
-float32 as is.
+Version 3 stores each trajectory field as integer frame-to-frame differences of round(value / step)
+(the first row holds the first frame), for an error of at most half a step (POSITION_STEP,
+VELOCITY_STEP: 0.05 mm or mrad, 5 mm/s or mrad/s), far below what tracking resolves (its reward
+sigmas are centimetres and metres per second). A field is int16 when every difference fits, else
+int32; it is stored column by column (Fortran order, so each joint's differences lie together) in a
+bzip2-compressed .npz, which `numpy.load` reads like any other. That is lossless against version 2
+(same integers) and 29% smaller: the 40 shipped WalkGrab and OpenFridge clips went from 4.36 to
+3.10 MB. Version 2 was the same differences, always int32, row by row, deflate-compressed; version 1
+stored float32 as is.
 
 An entity without a free root (the fridge) has no root_* fields; one without joints (a bottle) has
 J = 0. `load_clip` checks every field and refuses a file with a clear message that names the file
@@ -36,19 +40,20 @@ and the field: nothing is repaired on the way in.
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
+READABLE_VERSIONS = (1, 2, 3)
 POSITION_STEP = 1e-4
-"""Quantization step of positions [m], angles [rad] and quaternion components written to version 2 files
+"""Quantization step of positions [m], angles [rad] and quaternion components written to version 2 and 3 files
 (each file stores its own steps; files with 1e-5 read the same way)."""
 VELOCITY_STEP = 1e-2
-"""Quantization step of linear [m/s] and angular [rad/s] velocities written to version 2 files. With 1e-5
+"""Quantization step of linear [m/s] and angular [rad/s] velocities written to version 2 and 3 files. With 1e-5
 and 1e-4 the 20 WalkGrab clips took 3.46 MB, with these 2.17 MB."""
 QUAT_TOLERANCE = 1e-3
 """Largest | |q| - 1 | accepted for a stored quaternion."""
@@ -106,7 +111,7 @@ class MotionClip:
 
 
 def save_clip(clip: MotionClip, path: str | Path) -> Path:
-  """Write `clip` as one compressed version 2 .npz; validates it first, as load_clip would."""
+  """Write `clip` as one compressed version 3 .npz; validates it first, as load_clip would."""
   path = Path(path)
   arrays: dict[str, np.ndarray] = {
     "format_version": np.array(FORMAT_VERSION),
@@ -129,12 +134,25 @@ def save_clip(clip: MotionClip, path: str | Path) -> Path:
     if q.size and np.abs(q).max() >= 2**31 // 2:
       raise MotionFormatError(f"{path}: field {key!r}: values up to {np.abs(value).max():.3g} do not fit the "
                               "int32 encoding; a clip holds positions within kilometres and sane velocities")
-    arrays[key] = np.diff(q, axis=0, prepend=np.zeros((1, q.shape[1]), np.int64)).astype(np.int32)
+    diff = np.diff(q, axis=0, prepend=np.zeros((1, q.shape[1]), np.int64))
+    narrow = np.int16 if diff.size == 0 or np.abs(diff).max() <= np.iinfo(np.int16).max else np.int32
+    arrays[key] = np.asfortranarray(diff.astype(narrow))
   path.parent.mkdir(parents=True, exist_ok=True)
   tmp = path.with_name(path.name + ".tmp.npz")
-  np.savez_compressed(tmp, **arrays)
+  _write_npz(tmp, arrays)
   tmp.replace(path)
   return path
+
+
+def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+  """np.savez with bzip2 instead of deflate (numpy.load reads either) and fixed entry dates, so the
+  same clip always gives the same bytes."""
+  with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_BZIP2, compresslevel=9) as archive:
+    for key, value in arrays.items():
+      entry = zipfile.ZipInfo(key + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+      entry.compress_type = zipfile.ZIP_BZIP2
+      with archive.open(entry, "w", force_zip64=True) as out:
+        np.lib.format.write_array(out, np.asanyarray(value), allow_pickle=False)
 
 
 def load_clip(path: str | Path, fps: int | None = None, joint_names: tuple[str, ...] | None = None) -> MotionClip:
@@ -176,7 +194,7 @@ def _step(arrays: dict[str, np.ndarray], key: str) -> float:
 
 
 def _decode(arrays: dict[str, np.ndarray], where: str) -> None:
-  """Turn a version 2 file's quantized differences back into float32 trajectories, in place."""
+  """Turn a version 2 or 3 file's quantized differences back into float32 trajectories, in place."""
   version = arrays.get("format_version")
   if version is None or version.shape != () or int(version) not in READABLE_VERSIONS:
     found = None if version is None else version.tolist()
@@ -186,11 +204,14 @@ def _decode(arrays: dict[str, np.ndarray], where: str) -> None:
   for key in ("position_step", "velocity_step"):
     step = arrays.get(key)
     if step is None or step.shape != () or not float(step) > 0:
-      raise MotionFormatError(f"{where}: field {key!r}: a version 2 file needs a positive scalar step")
+      raise MotionFormatError(f"{where}: field {key!r}: a version {int(version)} file needs a positive scalar step")
+  stored = (np.int32,) if int(version) == 2 else (np.int16, np.int32)
   for key in _trajectory_keys(arrays):
     value = arrays[key]
-    if value.dtype != np.int32:
-      raise MotionFormatError(f"{where}: field {key!r}: has dtype {value.dtype}, version 2 stores int32 differences")
+    if value.dtype not in stored:
+      names = " or ".join(np.dtype(t).name for t in stored)
+      raise MotionFormatError(f"{where}: field {key!r}: has dtype {value.dtype}, version {int(version)} stores "
+                              f"{names} differences")
     arrays[key] = (np.cumsum(value.astype(np.int64), axis=0) * _step(arrays, key)).astype(np.float32)
 
 
