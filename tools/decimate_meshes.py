@@ -1,7 +1,7 @@
 """Write decimated copies of STL meshes under the same file names (for visual-only meshes).
 
-The vendored robots keep their MJCF unmodified, so the simplified meshes must replace the originals
-file for file. Simplification is quadric-error edge collapse (Garland and Heckbert 1997) run in
+The simplified meshes replace the originals file for file (tools/stl_to_msh.py may then convert them to
+MSH). Simplification is quadric-error edge collapse (Garland and Heckbert 1997) run in
 batches so it stays fast in numpy: each round scores every edge by the summed squared distance of its
 best merge point to the planes of the faces around it, then collapses a set of cheap edges whose
 neighbourhoods do not overlap, skipping collapses that would flip a face or break the surface

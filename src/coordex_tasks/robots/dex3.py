@@ -68,7 +68,7 @@ def dex3_spec() -> mujoco.MjSpec:
   palm_geoms = [g for g in wrist.geoms if g.meshname == DEX3_PALM_BODY]
   fingers = list(wrist.bodies)
   # attach_body copies every asset of the source spec: drop the meshes the hand does not use, so
-  # only the vendored right-hand STL files are loaded.
+  # only the vendored right-hand mesh files are loaded.
   used = {DEX3_PALM_BODY} | {g.meshname for b in fingers for g in _subtree_geoms(b)}
   for mesh in list(source.meshes):
     if mesh.name not in used:
