@@ -41,6 +41,7 @@ def test_export_is_self_contained_batched_and_described(tmp_path):
   with torch.inference_mode():
     expected = policy(obs).numpy()
   np.testing.assert_allclose(run_onnx(exported / "policy.onnx", flat.numpy()), expected, atol=1e-5, rtol=1e-5)
+  assert "DequantizeLinear" not in _ops(exported / "policy.onnx")  # trained float weights stay float32
 
   root = str(assets_dir().resolve())
   for name in ("task.json", "config.json"):
@@ -57,3 +58,43 @@ def test_a_shipped_checkpoint_exports_without_training(tmp_path):
   assert meta["task"] == "G1Velocity" and sorted(p.name for p in tmp_path.iterdir()) == ["walk.onnx"]
   obs = np.zeros((2, sum(t["width"] for g in meta["observation"] for t in g["terms"])), np.float32)
   assert run_onnx(out, obs).shape == (2, 15)
+
+
+def _ops(path) -> set[str]:
+  import onnx
+
+  return {n.op_type for n in onnx.load(str(path)).graph.node}
+
+
+def test_a_compact_checkpoint_exports_its_int8_weights_exactly(tmp_path):
+  """The shipped hand teacher's weight matrices are int8 times row scales: the file stores them that
+  way, a quarter of float32, and computes the checkpoint's actions."""
+  import onnx
+  from onnx import numpy_helper
+
+  from coordex.train.compact import read_checkpoint
+  from coordex.train.play import export_checkpoint
+
+  checkpoint, info = load_run("checkpoint", str(POLICIES / "hand_tracking_wuji"))
+  cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=3"])
+  out = export_checkpoint(cfg, checkpoint, info, tmp_path / "hand.onnx")
+  model = onnx.load(str(out))
+  dequantized = [n for n in model.graph.node if n.op_type == "DequantizeLinear"]
+  matrices = [v for v in read_checkpoint(checkpoint)["actor_state_dict"].values() if v.dim() == 2 and v.numel() > 1024]
+  assert len(dequantized) == len(matrices) == 4
+  stored = {i.name: numpy_helper.to_array(i) for i in model.graph.initializer}
+  for node in dequantized:
+    values, scale = stored[node.input[0]], stored[node.input[1]]
+    assert values.dtype == np.int8
+    assert any(np.array_equal(values.astype(np.float32) * scale[:, None], m.numpy()) for m in matrices)
+  actor_params = sum(v.numel() for v in read_checkpoint(checkpoint)["actor_state_dict"].values())
+  assert out.stat().st_size < 0.3 * 4 * actor_params
+
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  obs = vec_env.get_observations()
+  groups = [g["group"] for g in read_metadata(out)["observation"]]
+  with torch.inference_mode():
+    expected = policy(obs).numpy()
+  flat = torch.cat([obs[g] for g in groups], dim=-1).numpy()
+  np.testing.assert_allclose(run_onnx(out, flat), expected, atol=1e-5, rtol=1e-5)

@@ -14,6 +14,12 @@ normalization included. Its metadata entry `coordex` is JSON:
 
 The legacy TorchScript exporter writes the weights into the file itself (the dynamo exporter puts
 them in a separate policy.onnx.data), with the batch dimension left free.
+
+A weight matrix that is exactly int8 times one float32 scale per row (a compact checkpoint's, see
+coordex.train.compact) is stored that way, int8 with its scales behind a DequantizeLinear node:
+the same weights to the last bit in a quarter of the room (the hand teacher's file goes from 3.4 to
+0.86 MB). Any other matrix stays float32. DequantizeLinear with per-row scales needs opset 19 in
+onnx's reference evaluator, hence the opset.
 """
 
 from __future__ import annotations
@@ -83,15 +89,62 @@ def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict[str, A
   with warnings.catch_warnings():
     # The TorchScript exporter announces its deprecation on every call; it is chosen on purpose (above).
     warnings.simplefilter("ignore", DeprecationWarning)
-    torch.onnx.export(module, module.get_dummy_inputs(), str(tmp), dynamo=False, opset_version=18,
+    torch.onnx.export(module, module.get_dummy_inputs(), str(tmp), dynamo=False, opset_version=19,
                       input_names=names_in, output_names=names_out,
                       dynamic_axes={n: {0: "batch"} for n in (*names_in, *names_out)})
   model = onnx.load(str(tmp))
+  _store_int8_weights(model)
   entry = model.metadata_props.add()
   entry.key, entry.value = META_KEY, json.dumps(metadata)
   onnx.save_model(model, str(path), save_as_external_data=False)
   tmp.unlink()
   return path
+
+
+def _exact_int8(weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, int] | None:
+  """(int8 values, float32 scales, axis) with values * scales == weight exactly (per row of `axis` 0, or
+  per column), or None where no such form exists."""
+  for axis in (0, 1):
+    rows = weight if axis == 0 else weight.T
+    scale = (np.abs(rows).max(axis=1) / np.float32(127.0)).astype(np.float32)
+    scale[scale == 0] = np.float32(1.0)  # an all-zero row: any scale will do
+    for _ in range(3):  # the scale that made the file may lie one float step beside max / 127
+      values = np.rint(rows / scale[:, None])
+      exact = (np.abs(values) <= 127).all(axis=1) & (values.astype(np.float32) * scale[:, None] == rows).all(axis=1)
+      if exact.all():
+        return values.astype(np.int8) if axis == 0 else values.astype(np.int8).T.copy(), scale, axis
+      for direction in (np.inf, -np.inf):
+        trial = scale.copy()
+        trial[~exact] = np.nextafter(scale[~exact], np.float32(direction))
+        values = np.rint(rows / trial[:, None])
+        fixed = (np.abs(values) <= 127).all(axis=1) & (values.astype(np.float32) * trial[:, None] == rows).all(axis=1)
+        scale = np.where(fixed & ~exact, trial, scale)
+        exact |= fixed
+  return None
+
+
+def _store_int8_weights(model: Any) -> None:
+  """Replace each float32 weight matrix that is exactly int8 times per-row scales by that form."""
+  from onnx import TensorProto, helper, numpy_helper
+
+  from coordex.utils.quantize import MIN_QUANTIZED
+
+  graph = model.graph
+  nodes = []
+  for init in list(graph.initializer):
+    if init.data_type != TensorProto.FLOAT or len(init.dims) != 2 or init.dims[0] * init.dims[1] <= MIN_QUANTIZED:
+      continue
+    packed = _exact_int8(numpy_helper.to_array(init))
+    if packed is None:
+      continue
+    values, scale, axis = packed
+    graph.initializer.remove(init)
+    graph.initializer.extend([numpy_helper.from_array(values, init.name + "_int8"),
+                              numpy_helper.from_array(scale, init.name + "_scale")])
+    nodes.append(helper.make_node("DequantizeLinear", [init.name + "_int8", init.name + "_scale"], [init.name],
+                                  axis=axis, name=init.name + "_dequantize"))
+  for node in reversed(nodes):
+    graph.node.insert(0, node)
 
 
 def export_policy_onnx(env: Any, task: str, policy: torch.nn.Module, path: str | Path) -> Path:
