@@ -202,6 +202,30 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
   plot_profile(profile, str(tmp_path / "velocity.png"))
   assert (tmp_path / "velocity.png").stat().st_size > 1000
 
+  # The run's ONNX is the whole chain: from the actor's observations (without the prior means, which
+  # it computes) to the residuals and both terms' joint targets, as the env's latent terms decode them.
+  from coordex.train.export import read_metadata, run_onnx
+  from coordex.train.play import load_policy
+
+  exported = run / "exported" / "policy.onnx"
+  meta = read_metadata(exported)
+  inputs = [g["group"] for g in meta["observation"]]
+  assert inputs == [g for g in ACTOR_GROUPS if g not in ("body_prior_mean", "hand_prior_mean")]
+  assert meta["computed_groups"] == [{"group": "body_prior_mean", "prior_of": "body"},
+                                     {"group": "hand_prior_mean", "prior_of": "hand"}]
+  assert [(a["term"], a["target_output"]) for a in meta["actions"]] == [("body", "body_target"), ("hand", "hand_target")]
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  obs = vec_env.get_observations()
+  flat = torch.cat([obs[g] for g in inputs], dim=-1).numpy()
+  with torch.inference_mode():
+    actions = policy(obs)
+    env.action_manager.process(actions)  # the first step after a reset: no EMA yet
+  np.testing.assert_allclose(run_onnx(exported, flat), actions.numpy(), atol=1e-5)
+  for name in ("body", "hand"):
+    target = env.action_manager.terms[name].target.numpy()
+    np.testing.assert_allclose(run_onnx(exported, flat, f"{name}_target"), target, atol=1e-5)
+
 
 def test_the_shipped_priors_drive_walkgrab_as_configured():
   """WalkGrab's defaults load from a fresh checkout: the shipped priors fit its observation groups."""

@@ -106,6 +106,10 @@ class LatentPrior(nn.Module):
     z = self.prior_mean(prop)
     if residual is not None:
       z = z + residual
+    return self.decode(prop, z)
+
+  def decode(self, prop: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """Decoded actions (N, joints) at latent z, for already normalized prop."""
     return self.decoder(torch.cat([prop, z], dim=-1))
 
 

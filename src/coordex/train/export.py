@@ -1,7 +1,8 @@
 """Deployable ONNX export: one self-contained file, any batch size, and what a robot-side runner needs.
 
 `policy.onnx` maps the actor's observation vector (its groups concatenated, in order) to its actions,
-normalization included. Its metadata entry `coordex` is JSON:
+normalization included; a policy acting through frozen latent priors maps them on to joint targets,
+its priors inside (coordex.train.latent_export). Its metadata entry `coordex` is JSON:
 
     task, control_rate_hz
     observation   the actor's groups in order, each term's name, width and history length
@@ -11,6 +12,8 @@ normalization included. Its metadata entry `coordex` is JSON:
                   (the default joint positions), clip and delay; a latent term its prior's joints
                   and latent size
     actuators     every actuated joint of the robot: PD stiffness, damping and effort limit
+    computed_groups   (latent policies) the prior-mean groups the graph computes itself; each
+                  latent action entry names its `target_output`
 
 The legacy TorchScript exporter writes the weights into the file itself (the dynamo exporter puts
 them in a separate policy.onnx.data), with the batch dimension left free.
@@ -148,8 +151,19 @@ def _store_int8_weights(model: Any) -> None:
 
 
 def export_policy_onnx(env: Any, task: str, policy: torch.nn.Module, path: str | Path) -> Path:
-  """export_onnx with the metadata of `env` for the groups the policy reads."""
-  return export_onnx(policy, path, policy_metadata(env, task, list(policy.obs_groups)))
+  """export_onnx with the metadata of `env` for the groups the policy reads. A policy acting through
+  frozen latent priors is exported with them, as one graph to joint targets (coordex.train.latent_export)."""
+  from coordex.train.latent_export import LatentChain, has_latent_actions
+
+  if not has_latent_actions(env):
+    return export_onnx(policy, path, policy_metadata(env, task, list(policy.obs_groups)))
+  chain = LatentChain(env, policy)
+  metadata = policy_metadata(env, task, chain.input_groups)
+  metadata["computed_groups"] = [{"group": g, "prior_of": t} for g, t in chain.mean_groups.items()]
+  for entry in metadata["actions"]:
+    if entry["kind"] == LatentPriorAction.__name__:
+      entry["target_output"] = f"{entry['term']}_target"
+  return export_onnx(chain, path, metadata)
 
 
 def read_metadata(path: str | Path) -> dict[str, Any]:
@@ -162,10 +176,11 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
   raise ValueError(f"{path}: no '{META_KEY}' metadata (not exported by coordex-train)")
 
 
-def run_onnx(path: str | Path, obs: np.ndarray) -> np.ndarray:
-  """The exported policy's actions for a batch of observation vectors (onnx's reference evaluator)."""
+def run_onnx(path: str | Path, obs: np.ndarray, output: str = "actions") -> np.ndarray:
+  """One output of the exported policy (its actions, or a latent term's `<term>_target`) for a batch of
+  observation vectors (onnx's reference evaluator)."""
   import onnx
   from onnx.reference import ReferenceEvaluator
 
   model = onnx.load(str(path))
-  return ReferenceEvaluator(model).run(None, {model.graph.input[0].name: obs.astype(np.float32)})[0]
+  return ReferenceEvaluator(model).run([output], {model.graph.input[0].name: obs.astype(np.float32)})[0]
