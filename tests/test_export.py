@@ -85,8 +85,11 @@ def test_a_compact_checkpoint_exports_its_int8_weights_exactly(tmp_path):
   stored = {i.name: numpy_helper.to_array(i) for i in model.graph.initializer}
   for node in dequantized:
     values, scale = stored[node.input[0]], stored[node.input[1]]
+    (axis,) = [a.i for a in node.attribute if a.name == "axis"]
     assert values.dtype == np.int8
-    assert any(np.array_equal(values.astype(np.float32) * scale[:, None], m.numpy()) for m in matrices)
+    weight = values.astype(np.float32) * np.expand_dims(scale, 1 - axis)
+    assert any(np.array_equal(weight if axis == 0 else weight.T, m.numpy()) or np.array_equal(weight, m.numpy().T)
+               for m in matrices)
   actor_params = sum(v.numel() for v in read_checkpoint(checkpoint)["actor_state_dict"].values())
   assert out.stat().st_size < 0.3 * 4 * actor_params
 

@@ -84,6 +84,8 @@ def test_files_store_quantized_differences_and_older_versions_still_read(tmp_pat
     v2 = {key: data[key] for key in data.files}
   # The same clip written again is the same bytes (fixed entry dates), and a version 2 file (the same
   # differences as int32, deflate) reads to the same trajectories.
+  entries = zipfile.ZipFile(path).infolist()
+  assert {(e.date_time, e.create_system) for e in entries} == {((1980, 1, 1, 0, 0, 0), 3)}
   assert save_clip(clip, tmp_path / "b.npz").read_bytes() == path.read_bytes()
   v2["format_version"] = np.array(2)
   v2.update({k: np.ascontiguousarray(v, dtype=np.int32) for k, v in v2.items() if v.dtype == np.int16})

@@ -213,7 +213,8 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
   assert inputs == [g for g in ACTOR_GROUPS if g not in ("body_prior_mean", "hand_prior_mean")]
   assert meta["computed_groups"] == [{"group": "body_prior_mean", "prior_of": "body"},
                                      {"group": "hand_prior_mean", "prior_of": "hand"}]
-  assert [(a["term"], a["target_output"]) for a in meta["actions"]] == [("body", "body_target"), ("hand", "hand_target")]
+  assert [(a["term"], a["target_output"], a["decoded_output"]) for a in meta["actions"]] == [
+    ("body", "body_target", "body_decoded"), ("hand", "hand_target", "hand_decoded")]
   env = ManagerBasedRlEnv(cfg)
   vec_env, policy = load_policy(env, cfg, checkpoint, info)
   obs = vec_env.get_observations()
@@ -223,8 +224,20 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
     env.action_manager.process(actions)  # the first step after a reset: no EMA yet
   np.testing.assert_allclose(run_onnx(exported, flat), actions.numpy(), atol=1e-5)
   for name in ("body", "hand"):
-    target = env.action_manager.terms[name].target.numpy()
-    np.testing.assert_allclose(run_onnx(exported, flat, f"{name}_target"), target, atol=1e-5)
+    term = env.action_manager.terms[name]
+    np.testing.assert_allclose(run_onnx(exported, flat, f"{name}_target"), term.target.numpy(), atol=1e-5)
+    np.testing.assert_allclose(run_onnx(exported, flat, f"{name}_decoded"), term.decoded.numpy(), atol=1e-5)
+  # Steps later (histories filled, the previous decoded actions fed back), the decoder's output still
+  # agrees; the targets then go through the hand's EMA, which the runner applies.
+  with torch.inference_mode():
+    for _ in range(3):
+      obs, *_ = vec_env.step(policy(obs))
+    actions = policy(obs)
+    env.action_manager.process(actions)
+  flat = torch.cat([obs[g] for g in inputs], dim=-1).numpy()
+  for name in ("body", "hand"):
+    np.testing.assert_allclose(run_onnx(exported, flat, f"{name}_decoded"), env.action_manager.terms[name].decoded.numpy(),
+                               atol=1e-5)
 
 
 def test_the_shipped_priors_drive_walkgrab_as_configured():

@@ -12,7 +12,11 @@ hulls, inertias, all of it).
 
 Each MJCF's `<mesh file="name.STL">` whose file is there becomes `file="name.msh"` (and
 `content_type="model/stl"`, where given, `model/vnd.mujoco.msh`); nothing else in the file changes.
-The STL files are then deleted.
+The STL files are then deleted. If the converted model does not compile or differs, the MJCF and the
+STL files are left as they were.
+
+To rebuild a vendored robot's meshes from upstream: start from the upstream MJCF and meshes
+(SOURCE.txt), decimate (tools/decimate_meshes.py, which writes STL), then run this tool.
 """
 
 from __future__ import annotations
@@ -97,12 +101,19 @@ def convert(xml: Path) -> tuple[int, int]:
     tag = tag.replace(name.group(0), f'file="{Path(name.group(1)).with_suffix(".msh")}"')
     return tag.replace('content_type="model/stl"', 'content_type="model/vnd.mujoco.msh"')
 
-  xml.write_text(re.sub(r"<mesh\b[^>]*>", swap, text))
-  differing = _differences(before, _compile(xml, folder))
-  if differing:
+  def undo() -> None:
     xml.write_text(text)
     for name in stls:
-      (folder / name).with_suffix(".msh").unlink()
+      (folder / name).with_suffix(".msh").unlink(missing_ok=True)
+
+  xml.write_text(re.sub(r"<mesh\b[^>]*>", swap, text))
+  try:
+    differing = _differences(before, _compile(xml, folder))
+  except Exception:
+    undo()
+    raise
+  if differing:
+    undo()
     raise SystemExit(f"error: {xml}: the converted model differs in {differing[:8]}; left unconverted")
   for name in stls:
     (folder / name).unlink()

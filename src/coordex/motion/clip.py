@@ -54,7 +54,7 @@ POSITION_STEP = 1e-4
 (each file stores its own steps; files with 1e-5 read the same way)."""
 VELOCITY_STEP = 1e-2
 """Quantization step of linear [m/s] and angular [rad/s] velocities written to version 2 and 3 files. With 1e-5
-and 1e-4 the 20 WalkGrab clips took 3.46 MB, with these 2.17 MB."""
+and 1e-4 the 20 WalkGrab clips took 3.46 MB in version 2, with these 2.17 MB (1.55 MB in version 3)."""
 QUAT_TOLERANCE = 1e-3
 """Largest | |q| - 1 | accepted for a stored quaternion."""
 _ROOT_FIELDS = {"root_pos": 3, "root_quat": 4, "root_lin_vel": 3, "root_ang_vel": 3}
@@ -145,12 +145,13 @@ def save_clip(clip: MotionClip, path: str | Path) -> Path:
 
 
 def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-  """np.savez with bzip2 instead of deflate (numpy.load reads either) and fixed entry dates, so the
-  same clip always gives the same bytes."""
-  with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_BZIP2, compresslevel=9) as archive:
+  """np.savez with bzip2 instead of deflate (numpy.load reads either) and fixed entry dates and
+  attributes, so the same clip always gives the same bytes."""
+  with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_BZIP2) as archive:  # bzip2's default level, 9
     for key, value in arrays.items():
       entry = zipfile.ZipInfo(key + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
       entry.compress_type = zipfile.ZIP_BZIP2
+      entry.create_system, entry.external_attr = 3, 0o644 << 16  # the same header bytes on every OS
       with archive.open(entry, "w", force_zip64=True) as out:
         np.lib.format.write_array(out, np.asanyarray(value), allow_pickle=False)
 

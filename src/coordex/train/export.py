@@ -9,11 +9,12 @@ its priors inside (coordex.train.latent_export). Its metadata entry `coordex` is
                   (a history term's width covers all its frames, oldest first)
     actions       each action term that takes a slice of the policy output, in order: its width and
                   kind; a joint-position term adds its joints (the entity's order), scale, offset
-                  (the default joint positions), clip and delay; a latent term its prior's joints
-                  and latent size
+                  (the default joint positions), clip and delay; a latent term its prior's joints,
+                  latent size, action scale, default pose, residual scale, EMA, and the names of
+                  its `target_output` and `decoded_output`
     actuators     every actuated joint of the robot: PD stiffness, damping and effort limit
-    computed_groups   (latent policies) the prior-mean groups the graph computes itself; each
-                  latent action entry names its `target_output`
+    computed_groups   (latent policies) the prior-mean groups the graph computes itself, so
+                  `observation` lists only the groups the runner gives
 
 The legacy TorchScript exporter writes the weights into the file itself (the dynamo exporter puts
 them in a separate policy.onnx.data), with the batch dimension left free.
@@ -21,7 +22,7 @@ them in a separate policy.onnx.data), with the batch dimension left free.
 A weight matrix that is exactly int8 times one float32 scale per row (a compact checkpoint's, see
 coordex.train.compact) is stored that way, int8 with its scales behind a DequantizeLinear node:
 the same weights to the last bit in a quarter of the room (the hand teacher's file goes from 3.4 to
-0.86 MB). Any other matrix stays float32. DequantizeLinear with per-row scales needs opset 19 in
+0.87 MB). Any other matrix stays float32. DequantizeLinear with per-row scales needs opset 19 in
 onnx's reference evaluator, hence the opset.
 """
 
@@ -106,23 +107,21 @@ def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict[str, A
 
 def _exact_int8(weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, int] | None:
   """(int8 values, float32 scales, axis) with values * scales == weight exactly (per row of `axis` 0, or
-  per column), or None where no such form exists."""
+  per column), or None where no such form exists. The scale that made a row is max |row| / 127, as
+  rounded then; recomputing it may land one float step beside it, so both neighbours are tried too."""
   for axis in (0, 1):
     rows = weight if axis == 0 else weight.T
-    scale = (np.abs(rows).max(axis=1) / np.float32(127.0)).astype(np.float32)
-    scale[scale == 0] = np.float32(1.0)  # an all-zero row: any scale will do
-    for _ in range(3):  # the scale that made the file may lie one float step beside max / 127
-      values = np.rint(rows / scale[:, None])
-      exact = (np.abs(values) <= 127).all(axis=1) & (values.astype(np.float32) * scale[:, None] == rows).all(axis=1)
-      if exact.all():
-        return values.astype(np.int8) if axis == 0 else values.astype(np.int8).T.copy(), scale, axis
-      for direction in (np.inf, -np.inf):
-        trial = scale.copy()
-        trial[~exact] = np.nextafter(scale[~exact], np.float32(direction))
-        values = np.rint(rows / trial[:, None])
-        fixed = (np.abs(values) <= 127).all(axis=1) & (values.astype(np.float32) * trial[:, None] == rows).all(axis=1)
-        scale = np.where(fixed & ~exact, trial, scale)
-        exact |= fixed
+    base = (np.abs(rows).max(axis=1) / np.float32(127.0)).astype(np.float32)
+    base[base == 0] = np.float32(1.0)  # an all-zero row: any scale will do
+    scale, exact = base.copy(), np.zeros(len(rows), bool)
+    for trial in (base, np.nextafter(base, np.float32(np.inf)), np.nextafter(base, np.float32(-np.inf))):
+      values = np.rint(rows / trial[:, None])
+      fits = (np.abs(values) <= 127).all(axis=1) & (values.astype(np.float32) * trial[:, None] == rows).all(axis=1)
+      scale = np.where(fits & ~exact, trial, scale)
+      exact |= fits
+    if exact.all():
+      values = np.rint(rows / scale[:, None]).astype(np.int8)
+      return (values if axis == 0 else values.T.copy()), scale, axis
   return None
 
 
@@ -162,7 +161,7 @@ def export_policy_onnx(env: Any, task: str, policy: torch.nn.Module, path: str |
   metadata["computed_groups"] = [{"group": g, "prior_of": t} for g, t in chain.mean_groups.items()]
   for entry in metadata["actions"]:
     if entry["kind"] == LatentPriorAction.__name__:
-      entry["target_output"] = f"{entry['term']}_target"
+      entry["target_output"], entry["decoded_output"] = f"{entry['term']}_target", f"{entry['term']}_decoded"
   return export_onnx(chain, path, metadata)
 
 

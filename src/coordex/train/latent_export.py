@@ -10,11 +10,12 @@ ONNX export is therefore the whole chain, one graph from the observations to joi
 
 Inputs: `obs`, the actor's observation groups in order *without* the prior-mean groups, which the
 graph computes itself. Outputs: `actions` (what the policy emits: the residuals, and any plain
-joint-position slice of another action term) and `<term>_target` for each latent term. What stays
-with the runner, because it is state kept between steps: the observation history, the previous
-actions that the actor reads back, and the optional EMA of a term's targets (`ema` in the
-metadata: target <- ema * target + (1 - ema) * previous target, the first step after a reset taken
-as it is).
+joint-position slice of another action term), and for each latent term `<term>_target` and
+`<term>_decoded` (the decoder's output before scale, offset and clamp). What stays with the runner,
+because it is state kept between steps: the observation history; the previous actions that the
+actor reads back; the previous `<term>_decoded`, which the prior-input groups observe as their
+`actions` term; and the optional EMA of a term's targets (`ema` in the metadata: target <- ema *
+target + (1 - ema) * previous target, the first step after a reset taken as it is).
 """
 
 from __future__ import annotations
@@ -44,6 +45,8 @@ class LatentChain(nn.Module):
 
   def __init__(self, env: Any, policy: nn.Module):
     super().__init__()
+    if getattr(policy, "is_recurrent", False):
+      raise ValueError("a recurrent actor cannot be exported as a latent chain (its hidden state is not an input)")
     manager = env.observation_manager
     groups = list(policy.obs_groups)
     self.mean_groups = prior_mean_groups(env, groups)
@@ -68,7 +71,10 @@ class LatentChain(nn.Module):
         self.terms.append(_ChainTerm(name, term.cfg.obs_group, slice(start, start + width), term.cfg.residual_scale))
         self.priors[name] = _copy_prior(term.prior)
         index = term.joint_index
-        self.register_buffer(f"{name}_default", term._entity.nominal_joint_pos[index].detach().cpu().clone())
+        # The prior's own default pose, as the metadata publishes it (the env's nominal pose agrees with it
+        # to 1e-5, which LatentPriorAction checks; the env adds its per-world default, the nominal unless
+        # the defaults are randomized).
+        self.register_buffer(f"{name}_default", torch.tensor(term.prior.spec.default_joint_pos, dtype=torch.float32))
         self.register_buffer(f"{name}_scale", term.action_scale.detach().cpu().clone())
         clip = term.prior.spec.clip_to_joint_range
         limits = term._entity.joint_limits[index].detach().cpu()
@@ -86,13 +92,14 @@ class LatentChain(nn.Module):
     mean = {t.name: self.priors[t.name].prior_mean(prop[t.name]) for t in self.terms}
     actor_in = torch.cat([mean[self.mean_groups[g]] if g in self.mean_groups else parts[g] for g in self._order], dim=-1)
     actions = self.actor(actor_in)
-    targets = []
+    outputs = [actions]
     for t in self.terms:
       z = mean[t.name] + t.residual_scale * actions[:, t.actions]
       decoded = self.priors[t.name].decode(prop[t.name], z)
       target = getattr(self, f"{t.name}_default") + getattr(self, f"{t.name}_scale") * decoded
-      targets.append(torch.minimum(torch.maximum(target, getattr(self, f"{t.name}_low")), getattr(self, f"{t.name}_high")))
-    return (actions, *targets)
+      target = torch.minimum(torch.maximum(target, getattr(self, f"{t.name}_low")), getattr(self, f"{t.name}_high"))
+      outputs += [target, decoded]
+    return tuple(outputs)
 
   def get_dummy_inputs(self) -> tuple[torch.Tensor]:
     return (torch.zeros(1, self.input_size),)
@@ -103,7 +110,7 @@ class LatentChain(nn.Module):
 
   @property
   def output_names(self) -> list[str]:
-    return ["actions", *(f"{t.name}_target" for t in self.terms)]
+    return ["actions", *(f"{t.name}_{kind}" for t in self.terms for kind in ("target", "decoded"))]
 
   def as_onnx(self) -> LatentChain:
     return self
@@ -115,6 +122,9 @@ def prior_mean_groups(env: Any, groups: list[str]) -> dict[str, str]:
   out = {}
   for g in groups:
     terms = env.observation_manager.groups[g]
+    if len(terms) > 1 and any(t.cfg.func is prior_mean for t in terms):
+      raise ValueError(f"group {g!r} holds a prior mean beside other terms; the exported chain computes prior "
+                       "means only as groups of their own")
     if len(terms) == 1 and terms[0].cfg.func is prior_mean:
       cfg = terms[0].cfg
       if cfg.noise is not None or cfg.clip is not None or cfg.scale is not None or cfg.history_length:
