@@ -107,13 +107,18 @@ def test_hand_tracking_trains_end_to_end_on_the_cpu(library, tmp_path):
   assert result.metrics["fingertips_mm"] > result.metrics["palm_mm"]
 
 
-def test_evaluation_reports_each_clips_episodes_and_completion(library):
-  """Per-clip completion (the teacher goal is >= 95% on every clip) adds up to the overall failure rate."""
+def test_evaluation_reports_each_clips_episodes_and_completion(library, capsys):
+  """Per-clip completion (the teacher goal is >= 95% on every clip) adds up to the overall failure rate;
+  a long evaluation says how far it is."""
   from coordex.train.evaluate import evaluate
 
   cfg = _cfg(library, num_envs=4)
   cfg.episode_length_s = 1.0
-  result = evaluate(cfg, None, None, episodes=12)  # zero finger actions: some clips fail their keypoint checks
+  # zero finger actions: some clips fail their keypoint checks
+  result = evaluate(cfg, None, None, episodes=12, progress_every_s=0.0)
+  lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("evaluating: ")]
+  counts = [int(line.split()[1].split("/")[0]) for line in lines]
+  assert lines and counts == sorted(counts) and counts[-1] < 12 and all(line.split()[1].endswith("/12") for line in lines)
   assert result.failure_rate > 0
   files = sorted(p.name for p in library.glob("*.npz"))
   assert sorted(result.clips) == files

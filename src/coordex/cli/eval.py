@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> None:
   from coordex.train.evaluate import evaluate
 
   with user_errors():
-    result = evaluate(cfg, checkpoint, info, episodes=positive_int("episodes", opts["episodes"]))
+    result = evaluate(cfg, checkpoint, info, episodes=positive_int("episodes", opts["episodes"]), progress_every_s=60.0)
   success = "n/a" if result.success_rate is None else f"{result.success_rate:.3f}"
   print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  success rate {success}  "
         f"mean return {result.mean_return:.3f}  mean length {result.mean_length_s:.2f} s")

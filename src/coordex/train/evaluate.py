@@ -11,6 +11,8 @@ completion rate (1 - its failure rate), by the clip an episode tracked.
 from __future__ import annotations
 
 import copy
+import sys
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -51,8 +53,9 @@ class EvalResult:
 
 
 def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes: int,
-             max_steps: int | None = None) -> EvalResult:
+             max_steps: int | None = None, progress_every_s: float | None = None) -> EvalResult:
   """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps).
+  With progress_every_s, a line on stderr says how many have ended, at most that often.
 
   Without a checkpoint every action is zero: the home pose for joint-position actions, the prior
   mean for a frozen-prior latent action (what a prior does on its own). The task's `eval_overrides`
@@ -80,8 +83,13 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
     clip_episodes = torch.zeros(motion.library.num_clips, device=env.device)
     clip_failures = torch.zeros_like(clip_episodes)
   obs = vec_env.get_observations()
+  started = last_report = time.monotonic()
   with torch.inference_mode():
-    for _ in range(max_steps):
+    for step in range(max_steps):
+      if progress_every_s is not None and time.monotonic() - last_report >= progress_every_s:
+        last_report = time.monotonic()
+        print(f"evaluating: {len(returns)}/{episodes} episodes ended after {step} steps "
+              f"({last_report - started:.0f} s)", file=sys.stderr, flush=True)
       lengths_before = env.episode_length_buf.clone()
       tracked = motion.clip.clone() if motion is not None else None  # a finished world resamples in the step
       obs, reward, dones, extras = vec_env.step(policy(obs))
