@@ -154,11 +154,9 @@ def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task,
   assert [r["stage"] for r in table][-2:] == [stage, "eval"]
   assert states[stage] == states["eval"] == "done"
   assert states["hand_prior"] == "shipped"
-  if task == "OpenFridge":  # its own demonstrations; its body teacher and prior are not shipped, so they train
-    assert Path(artifacts["demos"]).name == "openfridge"
-    assert states["body_teacher"] == states["body_prior"] == "done"
-  else:
-    assert states["body_prior"] == "shipped"
+  # Its own demonstrations; its body teacher and prior are not shipped, so they train.
+  assert Path(artifacts["demos"]).name == task.lower()
+  assert states["body_teacher"] == states["body_prior"] == "done"
   run = Path(next(r["artifact"] for r in table if r["stage"] == stage))
   assert json.loads((run / "task.json").read_text())["task"] == task
 

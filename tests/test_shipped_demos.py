@@ -38,3 +38,14 @@ def test_openfridge_clips_open_the_door_past_60_degrees_and_hold_it():
     assert door[0] == pytest.approx(0.0, abs=1e-3)
     assert door.max() >= math.radians(60.0) and door[-1] >= math.radians(60.0)
     assert np.sum(door >= math.radians(35.0)) >= 30
+
+
+def test_walkpickturn_clips_lift_the_cube_and_turn_round_with_it():
+  for clip in _clips("walkpickturn"):
+    assert 8.0 <= clip.duration_s <= 15.0
+    cube = clip.objects["cube"].root.pos
+    assert cube[:, 2].max() - cube[0, 2] > 0.10 and cube[-1, 2] - cube[0, 2] > 0.10  # lifted, and still held
+    w, x, y, z = clip.robot.root.quat.T
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    turned = np.angle(np.exp(1j * (yaw[-1] - yaw[0] - np.pi)))  # how far from half a turn
+    assert abs(turned) < 0.4

@@ -2,10 +2,9 @@
 
 WalkGrab: the leg controller walks the scripted operator's demonstrations; the body teacher tracks
 them and the hand teacher tracks the hand library made from them; both are distilled into priors;
-WalkGrab trains on the frozen priors and is evaluated as in the paper. OpenFridge runs the same chain
-on its own demonstrations (the paper's task-specific body prior; no OpenFridge teacher or prior is
-shipped, so those two stages always train). WalkPickTurn's demonstrations are not shipped yet, so its
-chain uses WalkGrab's, as its task config's default body prior does. The shipped leg controller
+WalkGrab trains on the frozen priors and is evaluated as in the paper. OpenFridge and WalkPickTurn run
+the same chain on their own demonstrations (the paper's task-specific body priors; no teacher or prior
+of theirs is shipped, so those two stages always train). The shipped leg controller
 and demonstrations stand in for stage 1 by default (`shipped=`), and the shipped teachers and priors
 can stand in for theirs. WalkGrabDex3 runs WalkGrab's chain with the Dex3-1 hand stages (its hand library
 retargeted from the WUJI demonstrations, its own hand teacher and prior, none shipped) and WalkGrab's
@@ -32,17 +31,18 @@ _HAND_TASKS = {"wuji": ("HandTracking", "HandPrior"), "dex3": ("HandTrackingDex3
 _SHIPPED_HAND = {"wuji": ("policies/hand_tracking_wuji", "priors/hand_wuji")}
 
 
-def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: HandSpec = WUJI) -> tuple:
+def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: HandSpec = WUJI,
+                  attempts: int = 50) -> tuple:
   """Stage 1 to 4: leg controller, demonstrations, hand library, both teachers, both priors. `demo` names
-  the demonstrations the body teacher and prior learn from; `body` the shipped body teacher and prior
-  made from them (policies/body_tracking_<body>, priors/body_<body>), None where none is shipped; `hand`
-  the hand of the hand stages."""
+  the demonstrations the body teacher and prior learn from (`attempts` of its operator when they are
+  recorded); `body` the shipped body teacher and prior made from them (policies/body_tracking_<body>,
+  priors/body_<body>), None where none is shipped; `hand` the hand of the hand stages."""
   teacher_task, prior_task = _HAND_TASKS[hand.name]
   shipped_teacher, shipped_prior = _SHIPPED_HAND.get(hand.name, (None, None))
   return (
     TrainStage("leg_controller", task="G1WujiVelocity", init="policies/g1_velocity",
                shipped="policies/g1_wuji_velocity"),
-    DemosStage("demos", demo=demo, num=50, seed=0, leg_policy="{leg_controller}", shipped=f"demos/{demo.lower()}"),
+    DemosStage("demos", demo=demo, num=attempts, seed=0, leg_policy="{leg_controller}", shipped=f"demos/{demo.lower()}"),
     HandLibraryStage("hand_library", source="{demos}", build=partial(build_hand_library, hand=hand)),
     TrainStage("body_teacher", task="BodyTracking", overrides=("commands.motion.motions={demos}",),
                shipped=body and f"policies/body_tracking_{body}"),
@@ -58,12 +58,12 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
 
 
 def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | None = "walkgrab",
-                   hand: HandSpec = WUJI) -> PipelineCfg:
-  """The prior stages (`_prior_stages(demo, body, hand)`), then `task` on the frozen priors (stage `stage`) and
-  its 50,000-episode evaluation."""
+                   hand: HandSpec = WUJI, attempts: int = 50) -> PipelineCfg:
+  """The prior stages (`_prior_stages(demo, body, hand, attempts)`), then `task` on the frozen priors (stage
+  `stage`) and its 50,000-episode evaluation."""
   return PipelineCfg(
     stages=(
-      *_prior_stages(demo, body, hand),
+      *_prior_stages(demo, body, hand, attempts),
       TrainStage(stage, task=task,
                  overrides=("actions.body.prior={body_prior}/prior", "actions.hand.prior={hand_prior}/prior")),
       EvalStage("eval", checkpoint=f"{{{stage}}}", episodes=50000, overrides=("scene.num_envs=10000",)),
@@ -83,7 +83,8 @@ def walkgrab_pipeline() -> PipelineCfg:
 
 
 def walkpickturn_pipeline() -> PipelineCfg:
-  return _task_pipeline("WalkPickTurn", "walkpickturn")
+  # Its operator succeeds in 20% of attempts: 100 give the 20 clips of the shipped set.
+  return _task_pipeline("WalkPickTurn", "walkpickturn", demo="WalkPickTurn", body=None, attempts=100)
 
 
 def openfridge_pipeline() -> PipelineCfg:
