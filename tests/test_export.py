@@ -86,7 +86,8 @@ def test_a_compact_checkpoint_exports_its_int8_weights_exactly(tmp_path):
   out = export_checkpoint(cfg, checkpoint, info, tmp_path / "hand.onnx")
   model = onnx.load(str(out))
   dequantized = [n for n in model.graph.node if n.op_type == "DequantizeLinear"]
-  matrices = [v for v in read_checkpoint(checkpoint)["actor_state_dict"].values() if v.dim() == 2 and v.numel() > 1024]
+  actor = read_checkpoint(checkpoint)["actor_state_dict"]
+  matrices = [v for v in actor.values() if v.dim() == 2 and v.numel() > 1024]
   assert len(dequantized) == len(matrices) == 4
   stored = {i.name: numpy_helper.to_array(i) for i in model.graph.initializer}
   for node in dequantized:
@@ -96,8 +97,7 @@ def test_a_compact_checkpoint_exports_its_int8_weights_exactly(tmp_path):
     weight = values.astype(np.float32) * np.expand_dims(scale, 1 - axis)
     assert any(np.array_equal(weight if axis == 0 else weight.T, m.numpy()) or np.array_equal(weight, m.numpy().T)
                for m in matrices)
-  actor_params = sum(v.numel() for v in read_checkpoint(checkpoint)["actor_state_dict"].values())
-  assert out.stat().st_size < 0.3 * 4 * actor_params
+  assert out.stat().st_size < 0.3 * 4 * sum(v.numel() for v in actor.values())
 
   env = ManagerBasedRlEnv(cfg)
   vec_env, policy = load_policy(env, cfg, checkpoint, info)

@@ -113,14 +113,15 @@ def _exact_int8(weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, int] | None
     rows = weight if axis == 0 else weight.T
     base = (np.abs(rows).max(axis=1) / np.float32(127.0)).astype(np.float32)
     base[base == 0] = np.float32(1.0)  # an all-zero row: any scale will do
-    scale, exact = base.copy(), np.zeros(len(rows), bool)
+    scale, values, exact = base.copy(), np.zeros(rows.shape), np.zeros(len(rows), bool)
     for trial in (base, np.nextafter(base, np.float32(np.inf)), np.nextafter(base, np.float32(-np.inf))):
-      values = np.rint(rows / trial[:, None])
-      fits = (np.abs(values) <= 127).all(axis=1) & (values.astype(np.float32) * trial[:, None] == rows).all(axis=1)
-      scale = np.where(fits & ~exact, trial, scale)
+      candidate = np.rint(rows / trial[:, None])
+      fits = (np.abs(candidate) <= 127).all(axis=1) & (candidate.astype(np.float32) * trial[:, None] == rows).all(axis=1)
+      new = fits & ~exact
+      scale[new], values[new] = trial[new], candidate[new]
       exact |= fits
     if exact.all():
-      values = np.rint(rows / scale[:, None]).astype(np.int8)
+      values = values.astype(np.int8)
       return (values if axis == 0 else values.T.copy()), scale, axis
   return None
 
@@ -176,8 +177,8 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
 
 
 def run_onnx(path: str | Path, obs: np.ndarray, output: str = "actions") -> np.ndarray:
-  """One output of the exported policy (its actions, or a latent term's `<term>_target`) for a batch of
-  observation vectors (onnx's reference evaluator)."""
+  """One output of the exported policy (its actions, or a latent term's `<term>_target` or
+  `<term>_decoded`) for a batch of observation vectors (onnx's reference evaluator)."""
   import onnx
   from onnx.reference import ReferenceEvaluator
 

@@ -70,16 +70,16 @@ class LatentChain(nn.Module):
                            f"observe ({self.input_groups}); the chain takes its prior's input from the actor's")
         self.terms.append(_ChainTerm(name, term.cfg.obs_group, slice(start, start + width), term.cfg.residual_scale))
         self.priors[name] = _copy_prior(term.prior)
-        index = term.joint_index
         # The prior's own default pose, as the metadata publishes it (the env's nominal pose agrees with it
         # to 1e-5, which LatentPriorAction checks; the env adds its per-world default, the nominal unless
         # the defaults are randomized).
         self.register_buffer(f"{name}_default", torch.tensor(term.prior.spec.default_joint_pos, dtype=torch.float32))
         self.register_buffer(f"{name}_scale", term.action_scale.detach().cpu().clone())
+        # The term's own joint ranges, where it clamps (as its prior's teacher did); no bound where it does not.
         clip = term.prior.spec.clip_to_joint_range
-        limits = term._entity.joint_limits[index].detach().cpu()
-        self.register_buffer(f"{name}_low", limits[:, 0].clone() if clip else torch.full((len(index),), -torch.inf))
-        self.register_buffer(f"{name}_high", limits[:, 1].clone() if clip else torch.full((len(index),), torch.inf))
+        low, high = term._low.detach().cpu(), term._high.detach().cpu()
+        self.register_buffer(f"{name}_low", low.clone() if clip else torch.full_like(low, -torch.inf))
+        self.register_buffer(f"{name}_high", high.clone() if clip else torch.full_like(high, torch.inf))
       start += width
     unknown = set(self.mean_groups.values()) - {t.name for t in self.terms}
     if unknown:
