@@ -82,3 +82,87 @@ def test_show_config_lists_every_key_with_its_value_in_override_form(capsys):
   assert "agent.max_iterations=7" in lines and "sim.integrator=implicitfast" in lines
   assert all("=" in line for line in lines) and len(lines) > 50
   assert not any(line.startswith("scene=") for line in lines)  # leaves only, not whole sections
+
+
+def _cli(name: str):
+  import importlib
+
+  return importlib.import_module(f"coordex.cli.{name}").main
+
+
+CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "walkgrab_s0_000.npz"
+
+
+@pytest.mark.parametrize("cli, argv, fragments", [
+  ("train", ["task=Cartpole", "device=gpu"], ["device='gpu'", "'cpu', 'cuda' or 'cuda:N'"]),
+  ("train", ["task=Cartpole", "resume="], ["resume= is empty"]),
+  ("train", ["task=Cartpole", "max_minutes=nan"], ["max_minutes='nan'", "finite"]),
+  ("train", ["tsk=Cartpole"], ["'tsk'", "did you mean task=?"]),
+  ("train", ["task=Cartpole", "log_root=OUT/afile"], ["log_root=", "is a file"]),
+  ("eval", ["task=Cartpole", "episode=5"], ["'episode'", "did you mean episodes=?"]),
+  ("eval", ["task=Cartpole", "episodes=1", "episodes=abc"], ["episodes= is given twice", "'1' and 'abc'"]),
+  ("eval", ["task=Cartpole", "json=OUT/missing/e.json"], ["json=", "missing", "does not exist"]),
+  ("eval", ["task=Cartpole", "plots=OUT/afile"], ["plots=", "is a file"]),
+  ("bench", ["task=Cartpole", "json=OUT/missing/b.json"], ["json=", "does not exist"]),
+  ("bench", ["task=Cartpole", "json=OUT/b.txt"], ["json=", "give a .json file"]),
+  ("bench", ["task=Cartpole", "num_envs=2,,4"], ["num_envs='2,,4'", "separated by commas"]),
+  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "video=OUT/missing/v.mp4"], ["video=", "does not exist"]),
+  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "onnx=OUT/p.onnx", "export=OUT/t.npz"],
+   ["give one of", "onnx= and export="]),
+  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "onnx="], ["onnx= is empty"]),
+  ("demos", [f"play={CLIP}", "video=OUT/missing/x.mp4"], ["video=", "does not exist"]),
+  ("demos", ["play=OUT/nope.npz", "video=OUT/x.mp4"], ["play=", "no such reference-motion file"]),
+  ("demos", ["hand_library=OUT/lib", "source=OUT/nosuch"], ["source=", "no such reference-motion file"]),
+  ("demos", ["hand_library="], ["hand_library= is empty"]),
+  ("demos", ["tsk=WalkGrab"], ["'tsk'", "did you mean task=?"]),
+  ("demos", ["task=WalkGrab", "video=OUT/x.mp4"], ["video= do not go with task="]),
+  ("demos", ["task=WalkGrab", "seed=1.5"], ["seed='1.5'", "whole number"]),
+  ("pipeline", ["task=WalkGrab", "root=OUT/afile"], ["root=", "is a file"]),
+  ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "body_teacher.scene.num_envs=abc"],
+   ["stage 'body_teacher'", "scene.num_envs='abc'", "integer"]),
+  ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "walkgrab.agent.max_iteration=3"],
+   ["stage 'walkgrab'", "'agent.max_iteration'", "did you mean"]),
+  ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "shipped="], ["shipped= is empty"]),
+])
+def test_bad_arguments_stop_with_one_line_before_anything_runs(tmp_path, monkeypatch, cli, argv, fragments):
+  """Devices, output paths, empty or repeated options, misspelt options and a pipeline's stage settings:
+  each refused by name before an env is built or a stage runs, and nothing is written."""
+  monkeypatch.chdir(tmp_path)
+  (tmp_path / "afile").write_text("")
+  _fails(_cli(cli), [a.replace("OUT", str(tmp_path)) for a in argv], *fragments)
+  assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a GPU")
+@pytest.mark.parametrize("cli", ["train", "eval", "bench", "demos", "pipeline"])
+def test_a_gpu_asked_for_on_a_machine_without_one_is_refused_up_front(tmp_path, monkeypatch, cli):
+  monkeypatch.chdir(tmp_path)
+  argv = {"eval": [f"checkpoint={POLICIES / 'g1_velocity'}"], "demos": ["task=WalkGrab"],
+          "pipeline": ["task=WalkGrab"]}.get(cli, ["task=Cartpole"])
+  _fails(_cli(cli), [*argv, "device=cuda:0"], "device='cuda:0'", "no CUDA GPU")
+  assert not any(tmp_path.iterdir())
+
+
+def test_help_anywhere_on_the_line_prints_the_usage(capsys):
+  with pytest.raises(SystemExit) as info:
+    train_cli.main(["task=Cartpole", "-h"])
+  assert info.value.code == 0 and capsys.readouterr().out.startswith("coordex-train task=NAME")
+
+
+def test_from_a_shell_usage_errors_exit_2_and_runtime_errors_exit_1(tmp_path):
+  import subprocess
+  import sys
+
+  def run(*argv):
+    out = subprocess.run([sys.executable, "-m", "coordex.cli.eval", *argv], capture_output=True, text=True,
+                         cwd=tmp_path)
+    return out.returncode, out.stderr.strip().splitlines()
+
+  code, lines = run(f"checkpoint={POLICIES / 'g1_velocity'}", "episodes=0")
+  assert code == 2 and lines == ["error: episodes='0': must be at least 1"]
+  run_dir = tmp_path / "run"
+  shutil.copytree(POLICIES / "g1_velocity", run_dir)
+  (run_dir / "model_993.pt").write_bytes(b"not a checkpoint")
+  code, lines = run(f"checkpoint={run_dir}", "episodes=1", "scene.num_envs=1", "device=cpu")
+  assert code == 1 and lines[-1].startswith("error: ") and "not a readable checkpoint" in lines[-1]
+  assert not any("Traceback" in line for line in lines)

@@ -46,7 +46,7 @@ def test_demos_cli_refuses_bad_input_before_any_work(tmp_path, capsys):
     (["task=WalkGrab", "num=0"], "num='0': must be at least 1"),
     (["task=WalkGrab", "num=two"], "num='two': expected a whole number"),
     (["task=WalkGrab", "device=tpu"], "device='tpu'"),
-    (["task=WalkGrab", "colour=red"], "unknown arguments"),
+    (["task=WalkGrab", "colour=red"], "unknown option 'colour'"),
     (["play=" + str(tmp_path / "none.npz"), "video=x.mp4"], "no such reference-motion file"),
     (["play=" + str(tmp_path / "none.npz")], "needs video="),
   ]:

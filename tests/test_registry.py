@@ -179,9 +179,11 @@ def test_build_task_cfg_bad_input_exits_with_message(no_gpu, task, overrides, ma
     build_task_cfg(task, overrides)
 
 
-def test_cuda_device_without_gpu_fails_when_env_is_built(no_gpu):
-  cfg = build_task_cfg("Cartpole", ["device=cuda", "scene.num_envs=2"])
-  assert cfg.device == "cuda"
+def test_cuda_device_without_gpu_is_refused_by_the_cli_and_by_the_env(no_gpu):
+  with pytest.raises(SystemExit, match="error: device='cuda' was asked for, but torch sees no CUDA GPU"):
+    build_task_cfg("Cartpole", ["device=cuda", "scene.num_envs=2"])
+  cfg = make_task_cfg("Cartpole")  # a config built in code meets the same check when its env is built
+  cfg.device, cfg.scene.num_envs = "cuda", 2
   with pytest.raises(RuntimeError, match="device='cuda' was asked for, but torch sees no CUDA GPU"):
     ManagerBasedRlEnv(cfg)
 

@@ -57,5 +57,5 @@ def test_native_mujoco_replaying_the_targets_open_loop_tracks_the_recorded_joint
 def test_a_bad_export_path_is_refused_before_the_env_is_built(tmp_path):
   with pytest.raises(SystemExit, match=r"export=.*\.npz or \.csv"):
     play_cli.main([f"checkpoint={POLICY}", f"export={tmp_path / 'walk.txt'}"])
-  with pytest.raises(SystemExit, match="existing folder"):
+  with pytest.raises(SystemExit, match="missing does not exist"):
     play_cli.main([f"checkpoint={POLICY}", f"export={tmp_path / 'missing' / 'walk.npz'}"])

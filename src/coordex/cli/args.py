@@ -1,11 +1,22 @@
-"""Shared parsing of `name=value` command lines into CLI options and config overrides."""
+"""Shared parsing of `name=value` command lines into CLI options and config overrides.
+
+Every check here runs before an environment is built. A bad argument raises `UsageError`: one
+`error: ...` line naming the argument, the value and what would be valid. Run from a shell (the
+console scripts and `python -m`), `entry_point` prints it on stderr and exits with code 2; errors
+found while running (a corrupted checkpoint, a motion file of another robot) exit with code 1.
+`COORDEX_DEBUG=1` shows the traceback instead.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import difflib
+import functools
+import math
 import os
 import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from coordex.envs.registry import TaskCfg, list_tasks, make_task_cfg
@@ -16,21 +27,75 @@ from coordex.train.overrides import OverrideError, apply_overrides, parse_value
 
 
 
-def split_args(argv: list[str], options: dict[str, str | None]) -> tuple[dict[str, str | None], list[str]]:
-  """Pull the CLI's own `name=value` options out of argv; the rest are config overrides."""
+class UsageError(SystemExit):
+  """A bad command-line argument: its code is the one-line `error: ...` message (exit status 2 from a shell)."""
+
+  def __init__(self, message: str):
+    super().__init__(message if message.startswith("error: ") else f"error: {message}")
+
+
+def entry_point(main: Callable[[list[str] | None], None]) -> Callable[[list[str] | None], None]:
+  """Wrap a CLI's main: called from a shell (argv None), a UsageError prints its line on stderr and
+  exits with 2; called with an argv (tests, scripts), it propagates as it is."""
+
+  @functools.wraps(main)
+  def run(argv: list[str] | None = None) -> None:
+    if argv is not None:
+      return main(argv)
+    try:
+      return main(None)
+    except UsageError as err:
+      if os.environ.get("COORDEX_DEBUG") == "1":
+        raise
+      print(err.code, file=sys.stderr)
+      raise SystemExit(2) from None
+
+  return run
+
+
+def split_args(argv: list[str], options: dict[str, str | None], usage: str | None = None,
+               config_keys: bool = True, may_be_empty: Iterable[str] = ()) -> tuple[dict[str, str | None], list[str]]:
+  """Pull the CLI's own `name=value` options out of argv; the rest are config overrides.
+
+  -h/--help anywhere prints `usage` and exits 0. An option given twice, or empty (`resume=`) unless
+  it is in `may_be_empty`, is refused; so is a key given twice. A name that is no option but spelled
+  like one (`episode=` for `episodes=`) is refused with the option named, unless `config_keys` says
+  the rest are config overrides and the name is one of the task config's own fields."""
   found = dict(options)
+  seen: dict[str, str] = {}
   overrides = []
   for arg in argv:
     if arg in ("-h", "--help"):
+      if usage:
+        print(usage)
       raise SystemExit(0)
     if "=" not in arg:
-      raise SystemExit(f"error: argument {arg!r} is not name=value (options: {sorted(options)}, or a config key)")
+      where = f"options: {', '.join(sorted(options))}" + (", or a config key=value" if config_keys else "")
+      raise UsageError(f"argument {arg!r} is not name=value ({where})")
     name, value = arg.split("=", 1)
+    if name in seen:
+      raise UsageError(f"{name}= is given twice ({seen[name]!r} and {value!r}); give it once")
+    seen[name] = value
     if name in options:
+      if value == "" and name not in may_be_empty:
+        raise UsageError(f"{name}= is empty: give a value, or leave {name}= out")
       found[name] = value
-    else:
-      overrides.append(arg)
+      continue
+    if "." not in name and name not in _task_fields():
+      close = difflib.get_close_matches(name, list(options), n=1, cutoff=0.7)
+      if close or not config_keys:
+        hint = f"; did you mean {close[0]}=?" if close else ""
+        raise UsageError(f"unknown option {name!r}{hint} (options: {', '.join(sorted(options))})")
+    overrides.append(arg)
   return found, overrides
+
+
+@functools.cache
+def _task_fields() -> frozenset[str]:
+  """The top-level keys of the registered task configs (device, seed, scene, ...): overrides, not options."""
+  from coordex.envs.registry import task_cfg_class
+
+  return frozenset(f.name for task in list_tasks() for f in dataclasses.fields(task_cfg_class(task)))
 
 
 def positive_int(name: str, text: str | None) -> int:
@@ -38,19 +103,65 @@ def positive_int(name: str, text: str | None) -> int:
   try:
     value = int(text or "")
   except ValueError:
-    raise SystemExit(f"error: {name}={text!r}: expected a whole number") from None
+    raise UsageError(f"{name}={text!r}: expected a whole number") from None
   if value < 1:
-    raise SystemExit(f"error: {name}={text!r}: must be at least 1")
+    raise UsageError(f"{name}={text!r}: must be at least 1")
   return value
+
+
+def count_list(name: str, text: str) -> list[int]:
+  """A comma-separated list of counts (num_envs=1024,4096), each a whole number of at least 1."""
+  parts = text.split(",")
+  if any(not p.strip().isdigit() or int(p) < 1 for p in parts):
+    raise UsageError(f"{name}={text!r}: give whole numbers of at least 1 separated by commas, e.g. {name}=1024,4096")
+  return [int(p) for p in parts]
+
+
+def whole_number(name: str, text: str | None) -> int:
+  """An integer option that may be zero or negative (a seed)."""
+  try:
+    return int(text or "")
+  except ValueError:
+    raise UsageError(f"{name}={text!r}: expected a whole number") from None
+
+
+def output_file(name: str, text: str, suffixes: tuple[str, ...]) -> Path:
+  """A file an option writes: one of `suffixes`, not a folder, in a folder that exists."""
+  path = Path(text)
+  if path.suffix.lower() not in suffixes:
+    raise UsageError(f"{name}={text}: give a {' or '.join(suffixes)} file")
+  if path.is_dir():
+    raise UsageError(f"{name}={text} is a folder; give a {' or '.join(suffixes)} file inside one")
+  if not path.parent.is_dir():
+    raise UsageError(f"{name}={text}: the folder {path.parent} does not exist; create it first")
+  return path
+
+
+def output_folder(name: str, text: str) -> Path:
+  """A folder an option writes into (created when missing): not an existing file."""
+  path = Path(text)
+  if path.exists() and not path.is_dir():
+    raise UsageError(f"{name}={text} is a file; give a folder")
+  return path
+
+
+def check_device(text: str, name: str = "device") -> None:
+  """cpu, cuda or cuda:N that this machine has; anything else is a one-line error."""
+  from coordex.sim.devices import resolve_device
+
+  try:
+    resolve_device(text)
+  except (RuntimeError, ValueError) as err:
+    raise UsageError(str(err).replace("device=", f"{name}=", 1)) from None
 
 
 def load_run(option: str, value: str | None) -> tuple[Path, dict]:
   """The checkpoint that a checkpoint=/resume= option names (a model_<it>.pt or its run folder) and its run info."""
   if not value:
-    raise SystemExit(f"error: give {option}=PATH (a model_<it>.pt or its run folder)")
+    raise UsageError(f"give {option}=PATH (a model_<it>.pt or its run folder)")
   path = Path(value)
   if not path.exists():
-    raise SystemExit(f"error: {option}={path} does not exist; give a run folder or a model_<it>.pt file")
+    raise UsageError(f"{option}={path} does not exist; give a run folder or a model_<it>.pt file")
   checkpoint = latest_checkpoint(path)
   return checkpoint, read_run_info(checkpoint)
 
@@ -60,7 +171,7 @@ def load_run_task(option: str, value: str, task: str | None, overrides: list[str
   then the command line's. A task= given beside it must be the run's."""
   checkpoint, info = load_run(option, value)
   if task and task != info["task"]:
-    raise SystemExit(f"error: {option}={value} is a {info['task']!r} run, not {task!r}")
+    raise UsageError(f"{option}={value} is a {info['task']!r} run, not {task!r}")
   return checkpoint, info, info["task"], info["overrides"] + overrides
 
 
@@ -71,9 +182,9 @@ def minutes_arg(text: str | None) -> float | None:
   try:
     minutes = float(text)
   except ValueError:
-    raise SystemExit(f"error: max_minutes={text!r}: expected a number of minutes") from None
-  if minutes <= 0:
-    raise SystemExit(f"error: max_minutes={text!r}: must be positive")
+    raise UsageError(f"max_minutes={text!r}: expected a number of minutes") from None
+  if not math.isfinite(minutes) or minutes <= 0:
+    raise UsageError(f"max_minutes={text!r}: must be a positive, finite number of minutes")
   return minutes
 
 
@@ -81,28 +192,30 @@ def flag(options: dict[str, str | None], name: str) -> bool:
   """A true/false CLI option; anything else is an error, not a silent false."""
   value = parse_value(options[name] or "")
   if not isinstance(value, bool):
-    raise SystemExit(f"error: {name}={options[name]!r}: expected true or false")
+    raise UsageError(f"{name}={options[name]!r}: expected true or false")
   return value
 
 
 def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
   """The task's config with overrides applied and the device chosen; exits with a clear message on bad input."""
   if not task:
-    raise SystemExit(f"error: give task=NAME; registered tasks: {', '.join(list_tasks())}")
+    raise UsageError(f"give task=NAME; registered tasks: {', '.join(list_tasks())}")
   try:
     cfg = make_task_cfg(task)
     cfg = apply_overrides(cfg, overrides)
   except (KeyError, OverrideError, ValueError) as err:
-    raise SystemExit(f"error: {err.args[0] if err.args else err}") from None
+    raise UsageError(f"{err.args[0] if err.args else err}") from None
+  keys = {o.split("=", 1)[0] for o in overrides}
+  if "device" in keys:
+    check_device(cfg.device)
   with user_errors():
     preflight(cfg)
-  keys = {o.split("=", 1)[0] for o in overrides}
   ranks = rank_info()
   if ranks.distributed:
     try:
       cfg.device = rank_device(ranks, cfg.device if "device" in keys else None)
     except ValueError as err:
-      raise SystemExit(f"error: {err}") from None
+      raise UsageError(str(err)) from None
     cfg.seed = rank_seed(cfg.seed, ranks)
   elif "device" not in keys:
     cfg.device = default_device()
@@ -131,7 +244,7 @@ def preflight(cfg: TaskCfg) -> None:
     try:
       check()
     except ValueError as err:
-      raise SystemExit(f"error: {err}") from None
+      raise UsageError(str(err)) from None
 
 
 @contextlib.contextmanager

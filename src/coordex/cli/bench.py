@@ -17,7 +17,9 @@ import subprocess
 import sys
 import time
 
-from coordex.cli.args import build_task_cfg, load_run_task, positive_int, split_args, user_errors
+from coordex.cli.args import (
+  build_task_cfg, count_list, entry_point, load_run_task, output_file, positive_int, split_args, user_errors,
+)
 
 USAGE = __doc__
 
@@ -149,18 +151,20 @@ def _commit() -> str:
   return out or "unknown (not a git checkout)"
 
 
+@entry_point
 def main(argv: list[str] | None = None) -> None:
   argv = sys.argv[1:] if argv is None else argv
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
   opts, overrides = split_args(
-    argv, {"task": None, "policy": None, "num_envs": "8", "steps": "200", "warmup": "20", "json": None}
+    argv, {"task": None, "policy": None, "num_envs": "8", "steps": "200", "warmup": "20", "json": None}, usage=USAGE
   )
+  json_out = output_file("json", opts["json"], (".json",)) if opts["json"] else None
   checkpoint, info = None, None
   if opts["policy"]:
     checkpoint, info, opts["task"], overrides = load_run_task("policy", opts["policy"], opts["task"], overrides)
-  counts = [positive_int("num_envs", n) for n in opts["num_envs"].split(",")]
+  counts = count_list("num_envs", opts["num_envs"])
   steps, warmup = positive_int("steps", opts["steps"]), positive_int("warmup", opts["warmup"])
   cfgs = [build_task_cfg(opts["task"], overrides + [f"scene.num_envs={n}"]) for n in counts]
   with user_errors():
@@ -187,9 +191,9 @@ def main(argv: list[str] | None = None) -> None:
       f"{r['ratio']:>12.2f} {r['ms_per_env_step']:>12.2f} {r['ms_physics_per_env_step']:>11.2f} "
       f"{r['physics_alone_steps_per_s']:>14.0f} {'captured' if r['managers_captured'] else 'eager':>9}"
     )
-  if opts["json"]:
+  if json_out is not None:
     meta = {"task": opts["task"], "device": device, "card": card, "commit": _commit(), "sim": vars(s)}
-    with open(opts["json"], "w") as f:
+    with open(json_out, "w") as f:
       json.dump({"meta": meta, "rows": rows}, f, indent=2, default=str)
 
 

@@ -19,11 +19,14 @@ import json
 import sys
 from pathlib import Path
 
-from coordex.cli.args import positive_int, split_args
+from coordex.cli.args import (
+  UsageError, check_device, entry_point, output_file, output_folder, positive_int, split_args, whole_number,
+)
 
 USAGE = __doc__
 
 
+@entry_point
 def main(argv: list[str] | None = None) -> None:
   argv = sys.argv[1:] if argv is None else argv
   if not argv or argv[0] in ("-h", "--help"):
@@ -34,14 +37,22 @@ def main(argv: list[str] | None = None) -> None:
   if argv[0] in ("list", "--list"):
     print("\n".join(list_demos()))
     return
-  opts, rest = split_args(argv, {
+  opts, _ = split_args(argv, {
     "task": None, "num": "50", "seed": "0", "out": None, "num_worlds": None, "device": "cpu",
     "play": None, "video": None, "frames": None, "hand_library": None, "hand": "wuji", "source": "demos/walkgrab",
     "synthetic": "40",
-  })
-  if rest:
-    raise SystemExit(f"error: unknown arguments {rest}; coordex-demos takes task=, num=, seed=, out=, num_worlds=, "
-                     "device=, or play=, video=, frames=, or hand_library=, hand=, source=, seed=, synthetic=")
+  }, usage=USAGE, config_keys=False)
+  given = {a.split("=", 1)[0] for a in argv}
+  modes = [m for m in ("task", "play", "hand_library") if opts[m]]
+  if len(modes) > 1:
+    raise UsageError(f"give one of task=, play= and hand_library=, not {' and '.join(m + '=' for m in modes)}")
+  mode = modes[0] if modes else "task"
+  belongs = {"task": {"task", "num", "seed", "out", "num_worlds", "device"}, "play": {"play", "video", "frames"},
+             "hand_library": {"hand_library", "hand", "source", "seed", "synthetic"}}[mode]
+  stray = sorted(given - belongs)
+  if stray:
+    raise UsageError(f"{', '.join(k + '=' for k in stray)} do not go with {mode}= (it takes "
+                     f"{', '.join(sorted(k + '=' for k in belongs))})")
   if opts["play"]:
     _play(Path(opts["play"]), opts["video"], opts["frames"])
     return
@@ -49,26 +60,20 @@ def main(argv: list[str] | None = None) -> None:
     _hand_library(Path(opts["hand_library"]), opts["hand"], opts["source"], opts["seed"], opts["synthetic"])
     return
   if not opts["task"]:
-    raise SystemExit(f"error: give task=NAME; tasks with demonstrations: {', '.join(list_demos())}")
+    raise UsageError(f"give task=NAME; tasks with demonstrations: {', '.join(list_demos())}")
   try:
     cfg = make_demo_cfg(opts["task"])
   except KeyError as err:
-    raise SystemExit(f"error: {err.args[0]}") from None
+    raise UsageError(err.args[0]) from None
   num = positive_int("num", opts["num"])
-  try:
-    seed = int(opts["seed"])
-  except ValueError:
-    raise SystemExit(f"error: seed={opts['seed']!r}: expected a whole number") from None
+  seed = whole_number("seed", opts["seed"])
   if opts["num_worlds"] is not None:
     cfg.num_worlds = positive_int("num_worlds", opts["num_worlds"])
   device = opts["device"]
-  if device != "cpu" and not device.startswith("cuda"):
-    raise SystemExit(f"error: device={device!r}: expected cpu, cuda or cuda:N")
-  out = Path(opts["out"] or f"demos/{cfg.demo_name}")
-  if out.exists() and not out.is_dir():
-    raise SystemExit(f"error: out={out} is a file; give a folder for the clips")
+  check_device(device)
+  out = output_folder("out", opts["out"] or f"demos/{cfg.demo_name}")
   if out.is_dir() and any(out.glob("*.npz")):
-    raise SystemExit(f"error: out={out} already holds clips; give an empty or new folder")
+    raise UsageError(f"out={out} already holds clips; give an empty or new folder")
 
   from coordex.motion.collect import collect
 
@@ -84,23 +89,20 @@ def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthe
   from coordex_tasks.robots import HANDS
 
   if hand_name not in HANDS:
-    raise SystemExit(f"error: hand={hand_name!r}: give one of {', '.join(sorted(HANDS))}")
-  try:
-    seed = int(seed_text)
-    synthetic = int(synthetic_text)
-  except ValueError:
-    raise SystemExit(f"error: seed={seed_text!r} and synthetic={synthetic_text!r} must be whole numbers") from None
+    raise UsageError(f"hand={hand_name!r}: give one of {', '.join(sorted(HANDS))}")
+  seed, synthetic = whole_number("seed", seed_text), whole_number("synthetic", synthetic_text)
   if synthetic < 0:
-    raise SystemExit(f"error: synthetic={synthetic}: must be 0 or more")
+    raise UsageError(f"synthetic={synthetic}: must be 0 or more")
+  output_folder("hand_library", str(out))
   if out.is_dir() and any(out.glob("*.npz")):
-    raise SystemExit(f"error: hand_library={out} already holds clips; give an empty or new folder")
+    raise UsageError(f"hand_library={out} already holds clips; give an empty or new folder")
   from coordex.motion.clip import MotionFormatError
   from coordex.motion.library import motion_files
 
   try:
     motion_files(source)
   except MotionFormatError as err:
-    raise SystemExit(f"error: source={source}: {err}") from None
+    raise UsageError(f"source={source}: {err}") from None
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
   summary = build_hand_library(source, out, seed=seed, synthetic=synthetic, hand=HANDS[hand_name])
@@ -112,16 +114,23 @@ def _play(path: Path, video: str | None, frames: str | None) -> None:
   from coordex.motion.clip import MotionFormatError, clip_summary, load_clip
 
   if not video and not frames:
-    raise SystemExit("error: play= needs video=OUT.mp4 and/or frames=OUT.png to write")
+    raise UsageError("play= needs video=OUT.mp4 and/or frames=OUT.png to write")
+  if video:
+    output_file("video", video, (".mp4",))
+  if frames:
+    output_file("frames", frames, (".png",))
+  if not path.is_file():
+    raise UsageError(f"play={path}: no such reference-motion file; give a .npz clip, e.g. "
+                     "assets/demos/walkgrab/walkgrab_s0_000.npz")
   try:
     clip = load_clip(path)
   except MotionFormatError as err:
-    raise SystemExit(f"error: {err}") from None
+    raise SystemExit(f"error: play= {err}") from None
   task = clip.meta.get("task")
   from coordex.motion.demo_cfg import list_demos, make_demo_cfg
 
   if task not in list_demos():
-    raise SystemExit(f"error: {path} was recorded for task {task!r}, which has no scene here; known: {list_demos()}")
+    raise SystemExit(f"error: play={path} was recorded for task {task!r}, which has no scene here; known: {list_demos()}")
   print(f"{path}: {clip_summary(clip)}")
   import numpy as np
   import torch

@@ -14,38 +14,44 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, load_run, positive_int, split_args, user_errors
+from coordex.cli.args import (
+  UsageError, build_task_cfg, entry_point, load_run, output_file, output_folder, positive_int, split_args, user_errors,
+)
 
 USAGE = __doc__
 
 
+@entry_point
 def main(argv: list[str] | None = None) -> None:
   argv = sys.argv[1:] if argv is None else argv
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
-  opts, overrides = split_args(argv, {"checkpoint": None, "task": None, "episodes": "1000", "json": None, "plots": None})
-  if opts["plots"]:
+  opts, overrides = split_args(argv, {"checkpoint": None, "task": None, "episodes": "1000", "json": None,
+                                     "plots": None}, usage=USAGE)
+  episodes = positive_int("episodes", opts["episodes"])
+  json_out = output_file("json", opts["json"], (".json",)) if opts["json"] else None
+  plots = output_folder("plots", opts["plots"]) if opts["plots"] else None
+  if plots is not None:
     try:
       import matplotlib  # noqa: F401
     except ImportError:
-      raise SystemExit("error: plots= needs matplotlib (pip install matplotlib); the json= file holds the same "
+      raise UsageError("plots= needs matplotlib (pip install matplotlib); the json= file holds the same "
                        "profiles") from None
   if opts["checkpoint"] is None and opts["task"]:
     checkpoint, info = None, None
     cfg = build_task_cfg(opts["task"], overrides)
   else:
     if opts["task"]:
-      raise SystemExit("error: give checkpoint= (its run names the task) or task= (zero actions), not both")
+      raise UsageError("give checkpoint= (its run names the task) or task= (zero actions), not both")
     checkpoint, info = load_run("checkpoint", opts["checkpoint"])
     cfg = build_task_cfg(info["task"], info["overrides"] + overrides)
 
   from coordex.train.evaluate import evaluate
 
   with user_errors():
-    result = evaluate(cfg, checkpoint, info, episodes=positive_int("episodes", opts["episodes"]), progress_every_s=60.0)
+    result = evaluate(cfg, checkpoint, info, episodes=episodes, progress_every_s=60.0)
   success = "n/a" if result.success_rate is None else f"{result.success_rate:.3f}"
   print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  success rate {success}  "
         f"mean return {result.mean_return:.3f}  mean length {result.mean_length_s:.2f} s")
@@ -61,16 +67,15 @@ def main(argv: list[str] | None = None) -> None:
       print(f"; lowest completion {rated[worst]['completion']:.3f} ({worst}, {rated[worst]['episodes']} episodes)")
     else:
       print()
-  if opts["plots"]:
+  if plots is not None:
     from coordex.managers.profile import plot_profile
 
-    out = Path(opts["plots"])
-    out.mkdir(parents=True, exist_ok=True)
+    plots.mkdir(parents=True, exist_ok=True)
     for name, profile in result.profiles.items():
-      plot_profile(profile, str(out / f"{name}.png"))
-      print(f"  profile {name} -> {out / f'{name}.png'}")
-  if opts["json"]:
-    Path(opts["json"]).write_text(json.dumps({"checkpoint": str(checkpoint), **result.to_dict()}, indent=2))
+      plot_profile(profile, str(plots / f"{name}.png"))
+      print(f"  profile {name} -> {plots / f'{name}.png'}")
+  if json_out is not None:
+    json_out.write_text(json.dumps({"checkpoint": str(checkpoint), **result.to_dict()}, indent=2))
 
 
 if __name__ == "__main__":

@@ -15,34 +15,38 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, minutes_arg, split_args, user_errors
+from coordex.cli.args import (
+  UsageError, build_task_cfg, check_device, entry_point, minutes_arg, output_folder, split_args, user_errors,
+)
 
 USAGE = __doc__
 
 
+@entry_point
 def main(argv: list[str] | None = None) -> None:
   argv = sys.argv[1:] if argv is None else argv
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
-  from coordex.train.pipeline import Pipeline, PipelineError, apply_stage_settings, list_pipelines, make_pipeline
+  from coordex.train.pipeline import (
+    Pipeline, PipelineError, apply_stage_settings, check_stage_settings, list_pipelines, make_pipeline,
+  )
 
   if argv[0] in ("list", "--list"):
     print("\n".join(list_pipelines()))
     return
   opts, settings = split_args(argv, {"task": None, "root": None, "max_minutes": None, "shipped": None,
-                                     "preset": None, "device": None})
+                                     "preset": None, "device": None}, usage=USAGE)
   task = opts["task"]
   if not task:
-    raise SystemExit(f"error: give task=NAME; pipelines: {', '.join(list_pipelines())}")
+    raise UsageError(f"give task=NAME; pipelines: {', '.join(list_pipelines())}")
   max_minutes = minutes_arg(opts["max_minutes"])
   device = opts["device"]
-  if device is not None and device != "cpu" and not device.startswith("cuda"):
-    raise SystemExit(f"error: device={device!r}: expected cpu, cuda or cuda:N")
+  if device is not None:
+    check_device(device)
   pipeline = None
-  root = Path(opts["root"] or f"pipelines/{task}")
+  root = output_folder("root", opts["root"] or f"pipelines/{task}")
   try:
     cfg = make_pipeline(task)
     if opts["preset"]:
@@ -51,8 +55,12 @@ def main(argv: list[str] | None = None) -> None:
       preset = [f"{stage}.{item}" for stage, items in cfg.presets[opts["preset"]].items() for item in items]
       apply_stage_settings(cfg, preset)
     apply_stage_settings(cfg, settings)
+    check_stage_settings(cfg)
     shipped = _shipped(opts["shipped"], cfg)
     pipeline = Pipeline(cfg, root, task, _task_cfg_factory(device), shipped=shipped, device=device)
+  except PipelineError as err:
+    raise UsageError(str(err)) from None
+  try:
     with user_errors():
       finished = pipeline.run(max_minutes=max_minutes)
   except PipelineError as err:

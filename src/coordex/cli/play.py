@@ -13,54 +13,57 @@ from __future__ import annotations
 
 import os
 import sys
-from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, load_run, positive_int, split_args, user_errors
+from coordex.cli.args import (
+  UsageError, build_task_cfg, entry_point, flag, load_run, output_file, positive_int, split_args, user_errors,
+)
 
 USAGE = __doc__
 
 
+@entry_point
 def main(argv: list[str] | None = None) -> None:
   argv = sys.argv[1:] if argv is None else argv
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
   opts, overrides = split_args(argv, {"checkpoint": None, "steps": "600", "video": None, "viewer": "false",
-                                     "onnx": None, "export": None})
+                                     "onnx": None, "export": None}, usage=USAGE)
+  modes = [m for m in ("onnx", "export", "video") if opts[m]]
+  if len(modes) > 1:
+    raise UsageError(f"give one of onnx=, export= and video=, not {' and '.join(m + '=' for m in modes)}")
+  steps = positive_int("steps", opts["steps"])
+  onnx = output_file("onnx", opts["onnx"], (".onnx",)) if opts["onnx"] else None
+  export = output_file("export", opts["export"], (".npz", ".csv")) if opts["export"] else None
+  video = output_file("video", opts["video"], (".mp4",)) if opts["video"] else None
+  viewer = bool(os.environ.get("DISPLAY")) if opts["viewer"] == "auto" else flag(opts, "viewer")
+  if viewer and not os.environ.get("DISPLAY"):
+    raise UsageError("viewer=true needs a display (DISPLAY is unset); use video=out.mp4 instead")
   checkpoint, info = load_run("checkpoint", opts["checkpoint"])
   keys = {o.split("=", 1)[0] for o in overrides}
   defaults = [] if "scene.num_envs" in keys else ["scene.num_envs=1"]
   cfg = build_task_cfg(info["task"], info["overrides"] + defaults + overrides)
-  viewer = bool(os.environ.get("DISPLAY")) if opts["viewer"] == "auto" else flag(opts, "viewer")
-  if viewer and not os.environ.get("DISPLAY"):
-    raise SystemExit("error: viewer=true needs a display (DISPLAY is unset); use video=out.mp4 instead")
 
-  if opts["onnx"]:
-    out = Path(opts["onnx"])
-    if out.suffix != ".onnx" or not out.parent.is_dir():
-      raise SystemExit(f"error: onnx={out}: give a .onnx file in an existing folder")
+  if onnx is not None:
     from coordex.train.play import export_checkpoint
 
     with user_errors():
-      export_checkpoint(cfg, checkpoint, info, out)
-    print(f"wrote {out}")
+      export_checkpoint(cfg, checkpoint, info, onnx)
+    print(f"wrote {onnx}")
     return
 
-  if opts["export"]:
-    out = Path(opts["export"])
-    if out.suffix not in (".npz", ".csv") or not out.parent.is_dir():
-      raise SystemExit(f"error: export={out}: give a .npz or .csv file in an existing folder")
+  if export is not None:
     from coordex.train.play import export_trajectory
 
     with user_errors():
-      traj = export_trajectory(cfg, checkpoint, info, positive_int("steps", opts["steps"]), out)
-    print(f"wrote {out}: {len(traj.time)} steps of {len(traj.joint_names)} joints at {1 / traj.control_dt:.0f} Hz")
+      traj = export_trajectory(cfg, checkpoint, info, steps, export)
+    print(f"wrote {export}: {len(traj.time)} steps of {len(traj.joint_names)} joints at {1 / traj.control_dt:.0f} Hz")
     return
 
   from coordex.train.play import play
 
   with user_errors():
-    returns = play(cfg, checkpoint, info, positive_int("steps", opts["steps"]), video=opts["video"], viewer=viewer)
+    returns = play(cfg, checkpoint, info, steps, video=None if video is None else str(video), viewer=viewer)
   print(f"{len(returns)} episodes finished; mean return {sum(returns) / max(len(returns), 1):.3f}")
 
 

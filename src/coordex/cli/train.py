@@ -13,13 +13,16 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coordex.cli.args import build_task_cfg, flag, load_run, load_run_task, minutes_arg, split_args, user_errors
+from coordex.cli.args import (
+  UsageError, build_task_cfg, entry_point, flag, load_run, load_run_task, minutes_arg, split_args, user_errors,
+)
 from coordex.envs.registry import list_tasks
 from coordex.train.checkpoint import require_training_state
 
 USAGE = __doc__
 
 
+@entry_point
 def main(argv: list[str] | None = None) -> None:
   argv = sys.argv[1:] if argv is None else argv
   if not argv or argv[0] in ("-h", "--help"):
@@ -34,12 +37,16 @@ def main(argv: list[str] | None = None) -> None:
     return
   opts, overrides = split_args(argv, {
     "task": None, "resume": None, "init": None, "log_root": "logs", "onnx": "true", "max_minutes": None,
-  })
+  }, usage=USAGE)
+  max_minutes, export_onnx = minutes_arg(opts["max_minutes"]), flag(opts, "onnx")
+  log_root = Path(opts["log_root"])
+  if log_root.exists() and not log_root.is_dir():
+    raise UsageError(f"log_root={log_root} is a file; give the folder that run folders go into")
   resume = Path(opts["resume"]) if opts["resume"] else None
   init = None
   if opts["init"]:
     if resume is not None:
-      raise SystemExit("error: give resume= (continue a run) or init= (start a new run from weights), not both")
+      raise UsageError("give resume= (continue a run) or init= (start a new run from weights), not both")
     init, _ = load_run("init", opts["init"])
   task = opts["task"]
   if resume is not None:
@@ -55,10 +62,7 @@ def main(argv: list[str] | None = None) -> None:
 
   try:
     with user_errors():
-      train(
-        cfg, overrides, log_root=Path(opts["log_root"]), resume=resume, export_onnx=flag(opts, "onnx"),
-        max_minutes=minutes_arg(opts["max_minutes"]), init=init,
-      )
+      train(cfg, overrides, log_root=log_root, resume=resume, export_onnx=export_onnx, max_minutes=max_minutes, init=init)
   except IncompatibleInit as err:
     raise SystemExit(f"error: {err}") from None
   except Terminated:
@@ -74,7 +78,7 @@ def _show_config(argv: list[str]) -> None:
   from coordex.train.checkpoint import to_jsonable
   from coordex.train.overrides import all_keys
 
-  opts, overrides = split_args(argv, {"task": None})
+  opts, overrides = split_args(argv, {"task": None}, usage=USAGE)
   cfg = build_task_cfg(opts["task"], overrides)
   for key in all_keys(cfg):
     node = cfg

@@ -251,11 +251,12 @@ class MotionCommandCfg(CommandTermCfg):
 
   def preflight(self) -> None:
     """Cheap checks before an env is built: the clips named by `motions` exist (MotionFormatError)."""
-    for path in motion_files(self.motions):
-      if not path.is_file():
-        raise MotionFormatError(f"commands.motion.motions: {path}: no such reference-motion file or folder "
-                                "(give a folder of .npz clips, e.g. demos/walkgrab, or a list of files; "
-                                "coordex-demos records them: task=NAME out=..., or hand_library=demos/hand)")
+    try:
+      motion_files(self.motions)
+    except MotionFormatError as err:
+      raise MotionFormatError(f"commands.motion.motions: {err} (give a folder of .npz clips, e.g. demos/walkgrab, "
+                              "or a list of files; coordex-demos records them: task=NAME out=..., or "
+                              "hand_library=demos/hand)") from None
 
 
 def _positions(wanted: tuple[str, ...], names: list[str], kind: str, owner: str) -> list[int]:

@@ -31,10 +31,14 @@ def motion_files(source: str | Path | tuple[str, ...] | list[str]) -> list[Path]
       if not files:
         raise MotionFormatError(f"{path}: no .npz reference-motion files in this folder")
       return files
-    return [path]
-  files = [_resolve(p) for p in source]
+    files = [path]
+  else:
+    files = [_resolve(p) for p in source]
   if not files:
     raise MotionFormatError("no reference-motion files given")
+  for path in files:
+    if not path.is_file():
+      raise MotionFormatError(f"{path}: no such reference-motion file or folder")
   return files
 
 

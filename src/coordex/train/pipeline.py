@@ -148,6 +148,30 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   return cfg
 
 
+def check_stage_settings(cfg: PipelineCfg) -> None:
+  """Apply each training and evaluation stage's settings to a fresh config of its task, so that a
+  mistyped key or value stops the pipeline before any stage runs. Settings that name another stage's
+  artifact (`{stage}`) are left to the run: those artifacts do not exist yet."""
+  from coordex.envs.registry import make_task_cfg
+  from coordex.train.overrides import OverrideError, apply_overrides
+
+  trained = {s.name: s for s in cfg.stages if isinstance(s, TrainStage)}
+  for stage in cfg.stages:
+    if isinstance(stage, TrainStage):
+      task, overrides = stage.task, stage.overrides
+    elif isinstance(stage, EvalStage):
+      source = trained.get(next(iter(_REF.findall(stage.checkpoint)), ""))
+      if source is None:
+        continue
+      task, overrides = source.task, (*source.overrides, *stage.overrides)
+    else:
+      continue
+    try:
+      apply_overrides(make_task_cfg(task), [o for o in overrides if not _REF.search(o)])
+    except (KeyError, OverrideError, ValueError) as err:
+      raise PipelineError(f"stage {stage.name!r} ({task}): {err.args[0] if err.args else err}") from None
+
+
 # -- the run --------------------------------------------------------------------------------------------------
 
 
