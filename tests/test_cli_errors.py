@@ -109,20 +109,25 @@ CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "
   ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "video=OUT/missing/v.mp4"], ["video=", "does not exist"]),
   ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "onnx=OUT/p.onnx", "export=OUT/t.npz"],
    ["give one of", "onnx= and export="]),
-  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "onnx="], ["onnx= is empty"]),
+  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "onnx="], ["onnx= is empty", "give a .onnx file"]),
+  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "export=OUT/t.NPZ"], ["export=", "give a .npz or .csv file"]),
+  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "video=OUT/v.avi"], ["video=", ".mp4 or .gif or .webm"]),
+  ("train", ["task=Cartpole", "init="], ["init= is empty", "a run folder or a model_<it>.pt"]),
   ("demos", [f"play={CLIP}", "video=OUT/missing/x.mp4"], ["video=", "does not exist"]),
   ("demos", ["play=OUT/nope.npz", "video=OUT/x.mp4"], ["play=", "no such reference-motion file"]),
   ("demos", ["hand_library=OUT/lib", "source=OUT/nosuch"], ["source=", "no such reference-motion file"]),
   ("demos", ["hand_library="], ["hand_library= is empty"]),
   ("demos", ["tsk=WalkGrab"], ["'tsk'", "did you mean task=?"]),
-  ("demos", ["task=WalkGrab", "video=OUT/x.mp4"], ["video= do not go with task="]),
+  ("demos", ["task=WalkGrab", "video=OUT/x.mp4"], ["video= goes with play=", "the line has task="]),
+  ("demos", ["video=OUT/x.mp4"], ["video= goes with play=", "no play= or hand_library="]),
   ("demos", ["task=WalkGrab", "seed=1.5"], ["seed='1.5'", "whole number"]),
   ("pipeline", ["task=WalkGrab", "root=OUT/afile"], ["root=", "is a file"]),
   ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "body_teacher.scene.num_envs=abc"],
    ["stage 'body_teacher'", "scene.num_envs='abc'", "integer"]),
   ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "walkgrab.agent.max_iteration=3"],
    ["stage 'walkgrab'", "'agent.max_iteration'", "did you mean"]),
-  ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "shipped="], ["shipped= is empty"]),
+  ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "shipped="], ["shipped= is empty", "none"]),
+  ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "eval.episode=3"], ["'episode'", "eval.episodes"]),
 ])
 def test_bad_arguments_stop_with_one_line_before_anything_runs(tmp_path, monkeypatch, cli, argv, fragments):
   """Devices, output paths, empty or repeated options, misspelt options and a pipeline's stage settings:
@@ -144,9 +149,18 @@ def test_a_gpu_asked_for_on_a_machine_without_one_is_refused_up_front(tmp_path, 
 
 
 def test_help_anywhere_on_the_line_prints_the_usage(capsys):
-  with pytest.raises(SystemExit) as info:
-    train_cli.main(["task=Cartpole", "-h"])
-  assert info.value.code == 0 and capsys.readouterr().out.startswith("coordex-train task=NAME")
+  for argv in (["task=Cartpole", "-h"], ["tsk=Cartpole", "--help"]):  # even after a bad argument
+    with pytest.raises(SystemExit) as info:
+      train_cli.main(argv)
+    assert info.value.code == 0 and capsys.readouterr().out.startswith("coordex-train task=NAME")
+
+
+def test_a_config_key_given_twice_keeps_the_last_value():
+  """Scripts write `$BASE scene.num_envs=64`: overrides apply in order, as resume= appends them."""
+  from coordex.cli.args import build_task_cfg, split_args
+
+  opts, overrides = split_args(["task=Cartpole", "scene.num_envs=2", "scene.num_envs=4"], {"task": None})
+  assert build_task_cfg(opts["task"], [*overrides, "device=cpu"]).scene.num_envs == 4
 
 
 def test_from_a_shell_usage_errors_exit_2_and_runtime_errors_exit_1(tmp_path):
@@ -160,6 +174,8 @@ def test_from_a_shell_usage_errors_exit_2_and_runtime_errors_exit_1(tmp_path):
 
   code, lines = run(f"checkpoint={POLICIES / 'g1_velocity'}", "episodes=0")
   assert code == 2 and lines == ["error: episodes='0': must be at least 1"]
+  code, lines = run("task=BodyTracking", f"commands.motion.motions={tmp_path / 'nope'}", "device=cpu")
+  assert code == 2 and len(lines) == 1 and "no such reference-motion file" in lines[0]
   run_dir = tmp_path / "run"
   shutil.copytree(POLICIES / "g1_velocity", run_dir)
   (run_dir / "model_993.pt").write_bytes(b"not a checkpoint")

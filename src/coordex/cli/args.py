@@ -16,6 +16,7 @@ import functools
 import math
 import os
 import sys
+import traceback
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
@@ -46,11 +47,23 @@ def entry_point(main: Callable[[list[str] | None], None]) -> Callable[[list[str]
       return main(None)
     except UsageError as err:
       if os.environ.get("COORDEX_DEBUG") == "1":
-        raise
+        traceback.print_exc()
       print(err.code, file=sys.stderr)
       raise SystemExit(2) from None
 
   return run
+
+
+VALID = {
+  "checkpoint": "a run folder or a model_<it>.pt", "resume": "a run folder or a model_<it>.pt",
+  "init": "a run folder or a model_<it>.pt", "policy": "a run folder or a model_<it>.pt",
+  "task": "a task name", "json": "a .json file", "onnx": "a .onnx file", "export": "a .npz or .csv file",
+  "video": "a .mp4, .gif or .webm file", "frames": "a .png file", "log_root": "a folder", "root": "a folder",
+  "plots": "a folder", "out": "a folder", "hand_library": "a folder", "source": "a clip or a folder of clips",
+}
+"""What a path-like option takes, for the message that refuses it empty."""
+
+VIDEO_SUFFIXES = (".mp4", ".gif", ".webm")
 
 
 def split_args(argv: list[str], options: dict[str, str | None], usage: str | None = None,
@@ -58,27 +71,28 @@ def split_args(argv: list[str], options: dict[str, str | None], usage: str | Non
   """Pull the CLI's own `name=value` options out of argv; the rest are config overrides.
 
   -h/--help anywhere prints `usage` and exits 0. An option given twice, or empty (`resume=`) unless
-  it is in `may_be_empty`, is refused; so is a key given twice. A name that is no option but spelled
-  like one (`episode=` for `episodes=`) is refused with the option named, unless `config_keys` says
-  the rest are config overrides and the name is one of the task config's own fields."""
+  it is in `may_be_empty`, is refused; a config key given twice keeps the last value, as overrides do.
+  A name that is no option but spelled like one (`episode=` for `episodes=`) is refused with the
+  option named, unless it is a field of a task config; with `config_keys` false every other name is."""
+  if {"-h", "--help"} & set(argv):
+    if usage:
+      print(usage)
+    raise SystemExit(0)
   found = dict(options)
   seen: dict[str, str] = {}
   overrides = []
   for arg in argv:
-    if arg in ("-h", "--help"):
-      if usage:
-        print(usage)
-      raise SystemExit(0)
     if "=" not in arg:
       where = f"options: {', '.join(sorted(options))}" + (", or a config key=value" if config_keys else "")
       raise UsageError(f"argument {arg!r} is not name=value ({where})")
     name, value = arg.split("=", 1)
-    if name in seen:
-      raise UsageError(f"{name}= is given twice ({seen[name]!r} and {value!r}); give it once")
-    seen[name] = value
     if name in options:
+      if name in seen:
+        raise UsageError(f"{name}= is given twice ({seen[name]!r} and {value!r}); give it once")
+      seen[name] = value
       if value == "" and name not in may_be_empty:
-        raise UsageError(f"{name}= is empty: give a value, or leave {name}= out")
+        what = f"give {VALID[name]}" if name in VALID else "give a value"
+        raise UsageError(f"{name}= is empty: {what}, or leave {name}= out")
       found[name] = value
       continue
     if "." not in name and name not in _task_fields():
@@ -111,10 +125,13 @@ def positive_int(name: str, text: str | None) -> int:
 
 def count_list(name: str, text: str) -> list[int]:
   """A comma-separated list of counts (num_envs=1024,4096), each a whole number of at least 1."""
-  parts = text.split(",")
-  if any(not p.strip().isdigit() or int(p) < 1 for p in parts):
+  try:
+    counts = [int(p) for p in text.split(",")]
+  except ValueError:
+    counts = []
+  if not counts or min(counts) < 1:
     raise UsageError(f"{name}={text!r}: give whole numbers of at least 1 separated by commas, e.g. {name}=1024,4096")
-  return [int(p) for p in parts]
+  return counts
 
 
 def whole_number(name: str, text: str | None) -> int:
@@ -128,7 +145,7 @@ def whole_number(name: str, text: str | None) -> int:
 def output_file(name: str, text: str, suffixes: tuple[str, ...]) -> Path:
   """A file an option writes: one of `suffixes`, not a folder, in a folder that exists."""
   path = Path(text)
-  if path.suffix.lower() not in suffixes:
+  if path.suffix not in suffixes:
     raise UsageError(f"{name}={text}: give a {' or '.join(suffixes)} file")
   if path.is_dir():
     raise UsageError(f"{name}={text} is a folder; give a {' or '.join(suffixes)} file inside one")
@@ -208,8 +225,7 @@ def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
   keys = {o.split("=", 1)[0] for o in overrides}
   if "device" in keys:
     check_device(cfg.device)
-  with user_errors():
-    preflight(cfg)
+  preflight(cfg)
   ranks = rank_info()
   if ranks.distributed:
     try:
@@ -230,7 +246,11 @@ def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
 
 def preflight(cfg: TaskCfg) -> None:
   """Run the cheap input checks of the config's terms (a `preflight()` method, e.g. that the motion
-  files exist) before any env is built."""
+  files exist) before any env is built; what they refuse was named on the command line (UsageError)."""
+  from coordex.motion.clip import MotionFormatError
+  from coordex.priors.artifact import PriorArtifactError
+  from coordex.train.compact import CheckpointError
+
   for group in (cfg.commands, cfg.events, cfg.actions):
     if group is None or not dataclasses.is_dataclass(group):
       continue
@@ -238,7 +258,12 @@ def preflight(cfg: TaskCfg) -> None:
       term = getattr(group, f.name)
       check = getattr(term, "preflight", None)
       if callable(check):
-        check()
+        try:
+          check()
+        except (MotionFormatError, CheckpointError, PriorArtifactError) as err:
+          if os.environ.get("COORDEX_DEBUG") == "1":
+            traceback.print_exc()
+          raise UsageError(str(err)) from None
   check = getattr(cfg.agent, "preflight", None)
   if callable(check):
     try:

@@ -20,7 +20,8 @@ import sys
 from pathlib import Path
 
 from coordex.cli.args import (
-  UsageError, check_device, entry_point, output_file, output_folder, positive_int, split_args, whole_number,
+  VIDEO_SUFFIXES, UsageError, check_device, entry_point, output_file, output_folder, positive_int, split_args,
+  whole_number,
 )
 
 USAGE = __doc__
@@ -48,11 +49,13 @@ def main(argv: list[str] | None = None) -> None:
     raise UsageError(f"give one of task=, play= and hand_library=, not {' and '.join(m + '=' for m in modes)}")
   mode = modes[0] if modes else "task"
   belongs = {"task": {"task", "num", "seed", "out", "num_worlds", "device"}, "play": {"play", "video", "frames"},
-             "hand_library": {"hand_library", "hand", "source", "seed", "synthetic"}}[mode]
-  stray = sorted(given - belongs)
+             "hand_library": {"hand_library", "hand", "source", "seed", "synthetic"}}
+  stray = sorted(given - belongs[mode])
   if stray:
-    raise UsageError(f"{', '.join(k + '=' for k in stray)} do not go with {mode}= (it takes "
-                     f"{', '.join(sorted(k + '=' for k in belongs))})")
+    homes = {k: " or ".join(f"{m}=" for m in belongs if k in belongs[m]) for k in stray}
+    takes = ", ".join(sorted(k + "=" for k in belongs[mode]))
+    said = f"{mode}= (it takes {takes})" if modes else "no play= or hand_library="
+    raise UsageError(f"{', '.join(f'{k}= goes with {homes[k]}' for k in stray)}; the line has {said}")
   if opts["play"]:
     _play(Path(opts["play"]), opts["video"], opts["frames"])
     return
@@ -116,7 +119,7 @@ def _play(path: Path, video: str | None, frames: str | None) -> None:
   if not video and not frames:
     raise UsageError("play= needs video=OUT.mp4 and/or frames=OUT.png to write")
   if video:
-    output_file("video", video, (".mp4",))
+    output_file("video", video, VIDEO_SUFFIXES)
   if frames:
     output_file("frames", frames, (".png",))
   if not path.is_file():
@@ -130,7 +133,8 @@ def _play(path: Path, video: str | None, frames: str | None) -> None:
   from coordex.motion.demo_cfg import list_demos, make_demo_cfg
 
   if task not in list_demos():
-    raise SystemExit(f"error: play={path} was recorded for task {task!r}, which has no scene here; known: {list_demos()}")
+    raise SystemExit(f"error: play={path} was recorded for task {task!r}, which has no scene here; "
+                     f"known: {list_demos()}")
   print(f"{path}: {clip_summary(clip)}")
   import numpy as np
   import torch

@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> None:
     print("\n".join(list_pipelines()))
     return
   opts, settings = split_args(argv, {"task": None, "root": None, "max_minutes": None, "shipped": None,
-                                     "preset": None, "device": None}, usage=USAGE)
+                                     "preset": None, "device": None}, usage=USAGE, may_be_empty=("shipped",))
   task = opts["task"]
   if not task:
     raise UsageError(f"give task=NAME; pipelines: {', '.join(list_pipelines())}")
@@ -80,6 +80,8 @@ def main(argv: list[str] | None = None) -> None:
 def _shipped(text: str | None, cfg) -> tuple[str, ...]:
   if text is None:
     return cfg.default_shipped
+  if not text.strip(","):
+    raise UsageError("shipped= is empty: give stage names (comma-separated), all, or none for no shipped stage")
   if text == "none":
     return ()
   if text == "all":

@@ -15,7 +15,8 @@ import os
 import sys
 
 from coordex.cli.args import (
-  UsageError, build_task_cfg, entry_point, flag, load_run, output_file, positive_int, split_args, user_errors,
+  VIDEO_SUFFIXES, UsageError, build_task_cfg, entry_point, flag, load_run, output_file, positive_int, split_args,
+  user_errors,
 )
 
 USAGE = __doc__
@@ -35,7 +36,7 @@ def main(argv: list[str] | None = None) -> None:
   steps = positive_int("steps", opts["steps"])
   onnx = output_file("onnx", opts["onnx"], (".onnx",)) if opts["onnx"] else None
   export = output_file("export", opts["export"], (".npz", ".csv")) if opts["export"] else None
-  video = output_file("video", opts["video"], (".mp4",)) if opts["video"] else None
+  video = output_file("video", opts["video"], VIDEO_SUFFIXES) if opts["video"] else None
   viewer = bool(os.environ.get("DISPLAY")) if opts["viewer"] == "auto" else flag(opts, "viewer")
   if viewer and not os.environ.get("DISPLAY"):
     raise UsageError("viewer=true needs a display (DISPLAY is unset); use video=out.mp4 instead")

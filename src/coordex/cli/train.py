@@ -62,7 +62,8 @@ def main(argv: list[str] | None = None) -> None:
 
   try:
     with user_errors():
-      train(cfg, overrides, log_root=log_root, resume=resume, export_onnx=export_onnx, max_minutes=max_minutes, init=init)
+      train(cfg, overrides, log_root=log_root, resume=resume, export_onnx=export_onnx, max_minutes=max_minutes,
+            init=init)
   except IncompatibleInit as err:
     raise SystemExit(f"error: {err}") from None
   except Terminated:

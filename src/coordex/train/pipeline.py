@@ -169,7 +169,8 @@ def check_stage_settings(cfg: PipelineCfg) -> None:
     try:
       apply_overrides(make_task_cfg(task), [o for o in overrides if not _REF.search(o)])
     except (KeyError, OverrideError, ValueError) as err:
-      raise PipelineError(f"stage {stage.name!r} ({task}): {err.args[0] if err.args else err}") from None
+      own = f"; an evaluation stage's own setting is {stage.name}.episodes" if isinstance(stage, EvalStage) else ""
+      raise PipelineError(f"stage {stage.name!r} ({task}): {err.args[0] if err.args else err}{own}") from None
 
 
 # -- the run --------------------------------------------------------------------------------------------------
