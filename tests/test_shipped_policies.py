@@ -1,21 +1,36 @@
-"""The policies shipped in assets/policies still do their job in today's framework on the cpu.
+"""The policies shipped in assets/policies still do their job in today's framework on the cpu, and
+the ONNX file beside each computes what its checkpoint computes on the observations of that rollout.
 
 A change to an observation term, an action scale, a joint order or the physics settings that the
-checkpoint was trained with shows up here as a robot that falls or stops following its command.
+checkpoint was trained with shows up here as a robot that falls or stops following its command; a
+checkpoint replaced without exporting its ONNX again shows up as actions that differ.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from coordex.cli.args import build_task_cfg, load_run
 from coordex.envs import ManagerBasedRlEnv
 from coordex.mdp import state
+from coordex.train.export import read_metadata, run_onnx
 from coordex.train.play import load_policy
 
 POLICIES = Path(__file__).resolve().parents[1] / "assets" / "policies"
+
+
+def _assert_onnx_acts_like_the_checkpoint(folder: str, policy, obs) -> None:
+  """The shipped policy.onnx of `folder`, for the task in its task.json, on the groups its metadata names."""
+  path = POLICIES / folder / "policy.onnx"
+  meta = read_metadata(path)
+  assert meta["task"] == load_run("checkpoint", str(POLICIES / folder))[1]["task"]
+  flat = torch.cat([obs[g["group"]] for g in meta["observation"]], dim=-1).numpy()
+  with torch.inference_mode():
+    expected = policy(obs).numpy()
+  np.testing.assert_allclose(run_onnx(path, flat), expected, atol=1e-5, rtol=1e-5)
 
 
 def test_shipped_g1_velocity_policy_walks_at_the_commanded_speed():
@@ -38,6 +53,7 @@ def test_shipped_g1_velocity_policy_walks_at_the_commanded_speed():
         forward.append(state.root_lin_vel_b(env, "robot")[:, 0].clone())
   mean_forward = torch.stack(forward).mean(dim=0)
   assert torch.all((mean_forward - speed).abs() < 0.2), f"forward speed {mean_forward.tolist()} against {speed} m/s"
+  _assert_onnx_acts_like_the_checkpoint("g1_velocity", policy, obs)
 
 
 def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving():
@@ -63,10 +79,12 @@ def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving():
   mean_yaw = torch.stack(yaw_rate).mean(dim=0)
   assert torch.all((mean_forward - 0.4).abs() < 0.15), f"forward speed {mean_forward.tolist()} against 0.4 m/s"
   assert torch.all((mean_yaw - 0.5).abs() < 0.15), f"yaw rate {mean_yaw.tolist()} against 0.5 rad/s"
+  _assert_onnx_acts_like_the_checkpoint("g1_wuji_velocity", policy, obs)
 
 
-def _rollout_metrics(env, vec_env, policy, steps: int) -> dict[str, float]:
-  """Run the policy; the motion command's running errors and how many worlds failed (not clip ends)."""
+def _rollout_metrics(env, vec_env, policy, steps: int) -> tuple[dict[str, float], dict]:
+  """Run the policy; the motion command's running errors, how many worlds failed (not clip ends),
+  and the last observations."""
   obs = vec_env.get_observations()
   failures = 0
   with torch.inference_mode():
@@ -74,7 +92,7 @@ def _rollout_metrics(env, vec_env, policy, steps: int) -> dict[str, float]:
       obs, _, _, extras = vec_env.step(policy(obs))
       failures += int(env.termination_manager.terminated.sum())
   cmd = env.command_manager.terms["motion"]
-  return {"failures": failures, **{k: float(v.mean()) for k, v in cmd.metrics.items()}}
+  return {"failures": failures, **{k: float(v.mean()) for k, v in cmd.metrics.items()}}, obs
 
 
 def test_shipped_body_teacher_tracks_the_walkgrab_clips():
@@ -83,10 +101,11 @@ def test_shipped_body_teacher_tracks_the_walkgrab_clips():
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4", "events.push_robot=None"])
   env = ManagerBasedRlEnv(cfg)
   vec_env, policy = load_policy(env, cfg, checkpoint, info)
-  m = _rollout_metrics(env, vec_env, policy, 120)
+  m, obs = _rollout_metrics(env, vec_env, policy, 120)
   # On the cpu it read: body positions 2.2 cm from their targets, anchor 7 cm, no failures.
   assert m["failures"] == 0, m
   assert m["error_body_pos"] < 0.05 and m["error_anchor_pos"] < 0.15, m
+  _assert_onnx_acts_like_the_checkpoint("body_tracking_walkgrab", policy, obs)
 
 
 def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path):
@@ -111,3 +130,4 @@ def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path):
   assert failures == 0
   # The last steps' running means over each world's episode so far: a few millimetres when trained.
   assert float(torch.stack(tips[-30:]).mean()) < 15.0, tips[-1]
+  _assert_onnx_acts_like_the_checkpoint("hand_tracking_wuji", policy, obs)

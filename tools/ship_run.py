@@ -2,8 +2,9 @@
 
     python tools/ship_run.py logs/body_tracking/<run> assets/policies/body_tracking [--every 10]
 
-Writes model_<it>.pt (int8 weight matrices, no optimizer), the run's task.json and config.json, and
-learning_curve.csv (every Nth iteration of train.log). Any older model_*.pt in the destination is
+Writes model_<it>.pt (int8 weight matrices, no optimizer), its policy as policy.onnx (exported from
+that compact checkpoint, so the two act alike; --no-onnx leaves it out), the run's task.json and
+config.json, and learning_curve.csv (every Nth iteration of train.log). Any older model_*.pt in the destination is
 removed, so the folder holds one checkpoint. Continue training from it with
 `coordex-train task=<task> init=<destination>`; play and evaluate it like any run. A distillation
 run's prior folder is copied as <destination>/prior, its weight matrices int8 too; --prior-only
@@ -33,6 +34,7 @@ def main() -> None:
   parser.add_argument("out", type=Path)
   parser.add_argument("--every", type=int, default=10, help="keep every Nth iteration of the learning curve")
   parser.add_argument("--prior-only", action="store_true", help="a distillation run: ship its prior, no checkpoint")
+  parser.add_argument("--no-onnx", action="store_true", help="do not export policy.onnx beside the checkpoint")
   args = parser.parse_args()
   if not (args.run / RUN_FILE).is_file():
     raise SystemExit(f"error: {args.run} has no {RUN_FILE}: give a coordex-train run folder")
@@ -49,12 +51,28 @@ def main() -> None:
     shutil.copyfile(args.run / name, args.out / name)
   if has_prior:  # a distillation run's frozen prior and decoder
     compact_prior(args.run / "prior", args.out / "prior")
+  onnx = None
+  if out is not None and not args.no_onnx and not has_prior:
+    onnx = export_shipped_onnx(args.out)
+  elif (args.out / "policy.onnx").is_file():  # an older checkpoint's export would no longer match
+    (args.out / "policy.onnx").unlink()
   log = args.run / "train.log"
   rows = parse(log.read_text()) if log.is_file() else []
   if rows:
     write_curve(rows, str(args.out / "learning_curve.csv"), args.every)
   shipped = f"{out} ({out.stat().st_size / 1e6:.1f} MB)" if out else f"{args.out / 'prior'} (prior only)"
-  print(f"{checkpoint} -> {shipped}, {len(rows)} iterations in the learning curve")
+  print(f"{checkpoint} -> {shipped}, {len(rows)} iterations in the learning curve"
+        + (f", {onnx} ({onnx.stat().st_size / 1e6:.1f} MB)" if onnx else ""))
+
+
+def export_shipped_onnx(folder: Path) -> Path:
+  """folder/policy.onnx from the folder's own checkpoint and run files, on the cpu with one world."""
+  from coordex.cli.args import build_task_cfg, load_run
+  from coordex.train.play import export_checkpoint
+
+  checkpoint, info = load_run("checkpoint", str(folder))
+  cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=1"])
+  return export_checkpoint(cfg, checkpoint, info, folder / "policy.onnx")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,53 @@
+"""tools/ship_run.py: a run's latest checkpoint in the compact form, with the ONNX export of that
+compact checkpoint beside it (or, with --no-onnx, no stale export of an older one)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from coordex.cli import train as train_cli
+from coordex.cli.args import build_task_cfg, load_run
+from coordex.envs import ManagerBasedRlEnv
+from coordex.train.compact import COMPACT_KEY
+from coordex.train.export import read_metadata, run_onnx
+from coordex.train.play import load_policy
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "ship_run.py"
+
+
+def _ship(*argv) -> str:
+  out = subprocess.run([sys.executable, str(TOOL), *map(str, argv)], capture_output=True, text=True)
+  assert out.returncode == 0, out.stderr
+  return out.stdout
+
+
+def test_a_shipped_run_has_its_compact_checkpoint_and_a_matching_onnx(tmp_path):
+  train_cli.main(["task=Cartpole", f"log_root={tmp_path / 'logs'}", "agent.max_iterations=2", "scene.num_envs=4",
+                  "agent.num_steps_per_env=4", "device=cpu", "onnx=false",
+                  "agent.actor.hidden_dims=[64,64]"])  # matrices large enough to be stored int8
+  (run,) = (tmp_path / "logs").glob("*/*")
+  dest = tmp_path / "shipped"
+  printed = _ship(run, dest)
+  assert "policy.onnx" in printed
+  assert sorted(p.name for p in dest.iterdir()) == ["config.json", "learning_curve.csv", "model_1.pt", "policy.onnx",
+                                                    "task.json"]
+  assert torch.load(dest / "model_1.pt", weights_only=False)[COMPACT_KEY]  # int8 weight matrices
+
+  checkpoint, info = load_run("checkpoint", str(dest))
+  cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=3"])
+  env = ManagerBasedRlEnv(cfg)
+  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  obs = vec_env.get_observations()
+  meta = read_metadata(dest / "policy.onnx")
+  flat = torch.cat([obs[g["group"]] for g in meta["observation"]], dim=-1).numpy()
+  with torch.inference_mode():
+    expected = policy(obs).numpy()
+  np.testing.assert_allclose(run_onnx(dest / "policy.onnx", flat), expected, atol=1e-5, rtol=1e-5)
+
+  _ship("--no-onnx", run, dest)  # shipping again without an export leaves no export of an older checkpoint
+  assert not (dest / "policy.onnx").exists() and (dest / "model_1.pt").is_file()
