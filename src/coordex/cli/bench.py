@@ -6,6 +6,7 @@ actions, or a trained policy's with policy= and its inference time left out) aga
 inside it (the time its captured control-step graph took within those same env steps), both counted in control steps x worlds per second; their ratio is the
 share of the env step that is physics, the rest being the framework's overhead. The graph replayed
 alone afterwards, from wherever the worlds ended up, is printed too ("physics alone").
+key=value sets any config key of the task (`coordex-train task=NAME --show-config` lists them all).
 """
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ velocity against the distance to the bottle) go into the json and, with plots=DI
 DIR/<profile>.png. Given a
 task and no checkpoint, every action is zero: through a frozen-prior latent action that is the
 prior mean, e.g. `coordex-eval task=BodyPriorRollout actions.body.prior=<prior folder>`.
+key=value sets any config key of the task (`coordex-train task=NAME --show-config` lists them all).
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ viewer=true opens MuJoCo's interactive viewer (needs a display; auto opens it wh
 onnx= writes the checkpoint's policy as a deployable ONNX file (docs/training.md) instead of playing.
 export= records world 0's joint-position targets and measured joint positions at the control rate,
 with joint names, gains and default pose, for replay on hardware (coordex.train.trajectory).
+key=value sets any config key of the task (`coordex-train task=NAME --show-config` lists them all).
 """
 
 from __future__ import annotations
