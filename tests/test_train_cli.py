@@ -10,6 +10,7 @@ import torch
 
 from coordex.cli import play as play_cli
 from coordex.cli import train as train_cli
+from coordex.train.compact import read_checkpoint
 
 FAST = ["scene.num_envs=8", "agent.num_steps_per_env=8", "agent.save_interval=2", "device=cpu"]
 
@@ -137,7 +138,7 @@ def test_leg_controller_trains_from_the_g1_policy_on_the_cpu(tmp_path: Path, cap
   assert "initialized actor and critic from" in out and "(G1Velocity)" in out
   (run,) = (tmp_path / "g1_wuji_velocity").iterdir()
   saved = torch.load(run / "model_0.pt", weights_only=False)
-  shipped = torch.load(policies / "g1_velocity" / "model_993.pt", weights_only=False)
+  shipped = read_checkpoint(policies / "g1_velocity" / "model_993.pt")  # compact: expanded to float32
   # The run keeps the layout of the policy it started from.
   assert saved["actor_state_dict"]["mlp.0.weight"].shape == shipped["actor_state_dict"]["mlp.0.weight"].shape
   with pytest.raises(SystemExit, match="init=.*differ"):
