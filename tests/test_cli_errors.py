@@ -182,3 +182,18 @@ def test_from_a_shell_usage_errors_exit_2_and_runtime_errors_exit_1(tmp_path):
   code, lines = run(f"checkpoint={run_dir}", "episodes=1", "scene.num_envs=1", "device=cpu")
   assert code == 1 and lines[-1].startswith("error: ") and "not a readable checkpoint" in lines[-1]
   assert not any("Traceback" in line for line in lines)
+
+
+def test_run_paths_without_a_checkpoint_or_run_file_and_zero_worlds_are_refused_by_name(tmp_path, monkeypatch):
+  monkeypatch.chdir(tmp_path)
+  empty, loose = tmp_path / "empty", tmp_path / "loose"
+  empty.mkdir()
+  loose.mkdir()
+  shutil.copy(POLICIES / "g1_velocity" / "model_993.pt", loose)  # a checkpoint without its task.json
+  _fails(eval_cli.main, [f"checkpoint={empty}"], "checkpoint=", "no model_<iteration>.pt checkpoint")
+  _fails(eval_cli.main, [f"checkpoint={loose}"], "checkpoint=", "task.json is missing")
+  _fails(train_cli.main, ["task=Cartpole", f"init={POLICIES.parent / 'priors' / 'hand_wuji' / 'prior'}"], "init=",
+         "no model_<iteration>.pt checkpoint")
+  _fails(eval_cli.main, ["task=Cartpole", "scene.num_envs=0", "device=cpu"], "scene.num_envs must be at least 1")
+  _fails(train_cli.main, ["task=Cartpole", f"log_root={loose / 'model_993.pt' / 'sub'}"], "log_root=", "is a file")
+  assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "loose"] and len(list(loose.iterdir())) == 1

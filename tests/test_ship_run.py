@@ -3,6 +3,7 @@ compact checkpoint beside it (or, with --no-onnx, no stale export of an older on
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -48,6 +49,13 @@ def test_a_shipped_run_has_its_compact_checkpoint_and_a_matching_onnx(tmp_path):
   with torch.inference_mode():
     expected = policy(obs).numpy()
   np.testing.assert_allclose(run_onnx(dest / "policy.onnx", flat), expected, atol=1e-5, rtol=1e-5)
+
+  bad = tmp_path / "bad_run"  # a run whose newest checkpoint is corrupted: refused, the shipped folder untouched
+  shutil.copytree(run, bad)
+  (bad / "model_2.pt").write_bytes(b"truncated")
+  out = subprocess.run([sys.executable, str(TOOL), str(bad), str(dest)], capture_output=True, text=True)
+  assert out.returncode == 1 and out.stderr.strip().startswith("error: ") and "model_2.pt" in out.stderr
+  assert sorted(p.name for p in dest.glob("*.pt")) == ["model_1.pt"] and (dest / "policy.onnx").is_file()
 
   _ship("--no-onnx", run, dest)  # shipping again without an export leaves no export of an older checkpoint
   assert not (dest / "policy.onnx").exists() and (dest / "model_1.pt").is_file()

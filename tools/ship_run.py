@@ -24,7 +24,7 @@ from learning_curve import write_curve  # noqa: E402
 
 from coordex.train.checkpoint import CONFIG_FILE, RUN_FILE, latest_checkpoint  # noqa: E402
 from coordex.priors.artifact import compact_prior  # noqa: E402
-from coordex.train.compact import save_compact  # noqa: E402
+from coordex.train.compact import CheckpointError, save_compact  # noqa: E402
 from coordex.train.train_log import parse  # noqa: E402
 
 
@@ -41,12 +41,20 @@ def main() -> None:
   has_prior = (args.run / "prior").is_dir()
   if args.prior_only and not has_prior:
     raise SystemExit(f"error: --prior-only: {args.run} has no prior folder; only a distillation run writes one")
-  checkpoint = latest_checkpoint(args.run)
+  try:
+    checkpoint = latest_checkpoint(args.run)
+  except FileNotFoundError as err:
+    raise SystemExit(f"error: {err}: ship a run that has saved a checkpoint") from None
+  if args.out.exists() and not args.out.is_dir():
+    raise SystemExit(f"error: {args.out} is a file; give the folder to ship into")
   args.out.mkdir(parents=True, exist_ok=True)
+  try:  # written (atomically) before any older checkpoint goes, so a bad one leaves the folder as it was
+    out = None if args.prior_only else save_compact(checkpoint, args.out / checkpoint.name)
+  except CheckpointError as err:
+    raise SystemExit(f"error: {err}") from None
   for old in args.out.glob("model_*.pt"):
     if args.prior_only or old.name != checkpoint.name:
       old.unlink()
-  out = None if args.prior_only else save_compact(checkpoint, args.out / checkpoint.name)
   for name in (RUN_FILE, CONFIG_FILE):
     shutil.copyfile(args.run / name, args.out / name)
   if has_prior:  # a distillation run's frozen prior and decoder

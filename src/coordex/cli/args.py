@@ -155,10 +155,13 @@ def output_file(name: str, text: str, suffixes: tuple[str, ...]) -> Path:
 
 
 def output_folder(name: str, text: str) -> Path:
-  """A folder an option writes into (created when missing): not an existing file."""
+  """A folder an option writes into (created when missing): neither an existing file nor inside one."""
   path = Path(text)
   if path.exists() and not path.is_dir():
     raise UsageError(f"{name}={text} is a file; give a folder")
+  above = next((p for p in path.parents if p.exists()), None)
+  if above is not None and not above.is_dir():
+    raise UsageError(f"{name}={text}: {above} is a file, so no folder can be made inside it; give another folder")
   return path
 
 
@@ -179,8 +182,11 @@ def load_run(option: str, value: str | None) -> tuple[Path, dict]:
   path = Path(value)
   if not path.exists():
     raise UsageError(f"{option}={path} does not exist; give a run folder or a model_<it>.pt file")
-  checkpoint = latest_checkpoint(path)
-  return checkpoint, read_run_info(checkpoint)
+  try:
+    checkpoint = latest_checkpoint(path)
+    return checkpoint, read_run_info(checkpoint)
+  except (FileNotFoundError, ValueError) as err:  # no model_<it>.pt there, or no task.json beside it
+    raise UsageError(f"{option}={path}: {err}; give a coordex-train run folder or a model_<it>.pt in one") from None
 
 
 def load_run_task(option: str, value: str, task: str | None, overrides: list[str]) -> tuple[Path, dict, str, list[str]]:

@@ -14,7 +14,8 @@ import sys
 from pathlib import Path
 
 from coordex.cli.args import (
-  UsageError, build_task_cfg, entry_point, flag, load_run, load_run_task, minutes_arg, split_args, user_errors,
+  UsageError, build_task_cfg, entry_point, flag, load_run, load_run_task, minutes_arg, output_folder, split_args,
+  user_errors,
 )
 from coordex.envs.registry import list_tasks
 from coordex.train.checkpoint import require_training_state
@@ -39,9 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     "task": None, "resume": None, "init": None, "log_root": "logs", "onnx": "true", "max_minutes": None,
   }, usage=USAGE)
   max_minutes, export_onnx = minutes_arg(opts["max_minutes"]), flag(opts, "onnx")
-  log_root = Path(opts["log_root"])
-  if log_root.exists() and not log_root.is_dir():
-    raise UsageError(f"log_root={log_root} is a file; give the folder that run folders go into")
+  log_root = output_folder("log_root", opts["log_root"])
   resume = Path(opts["resume"]) if opts["resume"] else None
   init = None
   if opts["init"]:

@@ -126,3 +126,7 @@ class SceneCfg:
   """Contact sensors; their data appears under scene.sensor(name)."""
   option_fn: Callable[[mujoco.MjSpec], None] | None = None
   """Optional last edit of the composed spec (extra geoms, defaults) before compiling."""
+
+  def __post_init__(self) -> None:
+    if self.num_envs < 1:
+      raise ValueError(f"scene.num_envs must be at least 1 world, got {self.num_envs}")
