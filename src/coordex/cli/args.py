@@ -114,10 +114,7 @@ def _task_fields() -> frozenset[str]:
 
 def positive_int(name: str, text: str | None) -> int:
   """A count option (worlds, episodes, steps): a whole number of at least 1, else a one-line error."""
-  try:
-    value = int(text or "")
-  except ValueError:
-    raise UsageError(f"{name}={text!r}: expected a whole number") from None
+  value = whole_number(name, text)
   if value < 1:
     raise UsageError(f"{name}={text!r}: must be at least 1")
   return value
@@ -165,14 +162,14 @@ def output_folder(name: str, text: str) -> Path:
   return path
 
 
-def check_device(text: str, name: str = "device") -> None:
-  """cpu, cuda or cuda:N that this machine has; anything else is a one-line error."""
+def check_device(text: str) -> None:
+  """device=: cpu, cuda or cuda:N that this machine has; anything else is a one-line error."""
   from coordex.sim.devices import resolve_device
 
   try:
     resolve_device(text)
-  except (RuntimeError, ValueError) as err:
-    raise UsageError(str(err).replace("device=", f"{name}=", 1)) from None
+  except (RuntimeError, ValueError) as err:  # its message names device= and what is valid
+    raise UsageError(str(err)) from None
 
 
 def load_run(option: str, value: str | None) -> tuple[Path, dict]:
