@@ -128,6 +128,25 @@ CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "
    ["stage 'walkgrab'", "'agent.max_iteration'", "did you mean"]),
   ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "shipped="], ["shipped= is empty", "none"]),
   ("pipeline", ["task=WalkGrab", "root=OUT/pipe", "eval.episode=3"], ["'episode'", "eval.episodes"]),
+  # Config values that pass their type but that rsl-rl or the env would fail on (or train nonsense with).
+  ("train", ["task=Cartpole", "agent.actor.activation=relux"], ["agent.actor.activation='relux'", "elu, selu, relu"]),
+  ("train", ["task=Cartpole", "agent.critic.hidden_dims=[]"], ["agent.critic.hidden_dims=", "one or more layer widths"]),
+  ("train", ["task=Cartpole", "agent.algorithm.learning_rate=-1e-3"], ["agent.algorithm.learning_rate=-0.001", "above 0"]),
+  ("train", ["task=Cartpole", "agent.algorithm.schedule=adaptve"], ["agent.algorithm.schedule='adaptve'", "adaptive, fixed"]),
+  ("train", ["task=Cartpole", "agent.algorithm.gamma=1.5"], ["agent.algorithm.gamma=1.5", "[0, 1]"]),
+  ("train", ["task=Cartpole", "agent.max_iterations=0"], ["agent.max_iterations=0", "at least 1"]),
+  ("train", ["task=BodyPrior", "agent.algorithm.kl_anneal_updates=[20,10]"], ["kl_anneal_updates=(20, 10)", "start <= end"]),
+  ("train", ["task=BodyPrior", "agent.student.latent_dim=0"], ["agent.student.latent_dim=0", "at least 1"]),
+  ("train", ["task=BodyPrior", f"init={POLICIES / 'body_tracking_walkgrab'}"], ["init= starts a PPO run", "agent.teacher"]),
+  ("train", ["task=Cartpole", "events.reset_joints.params.position_range=[0.15,-0.15]"],
+   ["events.reset_joints.params.position_range=[0.15, -0.15]", "low <= high", "=[-0.15, 0.15]"]),
+  ("train", ["task=G1Velocity", "commands.base_velocity.lin_vel_x=[1,-0.5]"], ["commands.base_velocity.lin_vel_x=", "low <= high"]),
+  ("train", ["task=Cartpole", "actions.cart.entity=robot"], ["actions.cart.entity='robot'", "entities: cartpole"]),
+  ("eval", ["task=Cartpole", "observations.actor.joint_pos.params.entity=pole"],
+   ["observations.actor.joint_pos.params.entity='pole'", "no such entity"]),
+  ("eval", [f"checkpoint={POLICIES / 'g1_velocity' / 'policy.onnx'}"], ["is a .onnx file, not a checkpoint", "run folder"]),
+  ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "video=/proc/coordex.mp4"], ["video=", "cannot write in /proc"]),
+  ("train", ["task=Cartpole", "log_root=/proc/coordex_logs"], ["log_root=", "cannot write in /proc"]),
 ])
 def test_bad_arguments_stop_with_one_line_before_anything_runs(tmp_path, monkeypatch, cli, argv, fragments):
   """Devices, output paths, empty or repeated options, misspelt options and a pipeline's stage settings:
@@ -197,3 +216,43 @@ def test_run_paths_without_a_checkpoint_or_run_file_and_zero_worlds_are_refused_
   _fails(eval_cli.main, ["task=Cartpole", "scene.num_envs=0", "device=cpu"], "scene.num_envs must be at least 1")
   _fails(train_cli.main, ["task=Cartpole", f"log_root={loose / 'model_993.pt' / 'sub'}"], "log_root=", "is a file")
   assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "loose"] and len(list(loose.iterdir())) == 1
+
+
+def test_a_name_the_scene_lacks_and_weights_that_do_not_fit_leave_no_run_folder(tmp_path):
+  """Joint names resolve when the env is built: a typo there is one line (exit 1), as is init= from a run of
+  other sizes, and neither leaves a run folder behind for a later resume= to pick up."""
+  _fails(train_cli.main, ["task=Cartpole", "actions.cart.joint_names=['slidr']", f"log_root={tmp_path}", "device=cpu"],
+         "no joint of 'cartpole' matches ['slidr']", "'slider'")
+  _fails(train_cli.main, ["task=Cartpole", f"init={POLICIES / 'g1_velocity'}", f"log_root={tmp_path}", "device=cpu"],
+         "init=", "differ from this env's")
+  assert not any(tmp_path.iterdir())
+
+
+def test_a_run_that_cannot_load_its_weights_removes_its_new_folder(tmp_path):
+  """Same sizes, other layers: found only when the weights load, after the run folder is made; it goes again."""
+  from coordex.cli.args import build_task_cfg
+  from coordex.train.runner import IncompatibleInit, train
+
+  source = train(build_task_cfg("Cartpole", ["agent.max_iterations=1", "scene.num_envs=2", "device=cpu"]), [],
+                 log_root=tmp_path / "source", export_onnx=False)
+  cfg = build_task_cfg("Cartpole", ["agent.actor.hidden_dims=[8]", "scene.num_envs=2", "device=cpu"])
+  with pytest.raises(IncompatibleInit, match="does not fit this run's actor and critic"):
+    train(cfg, [], log_root=tmp_path / "runs", init=source)
+  assert not any((tmp_path / "runs").rglob("*"))
+
+
+@pytest.mark.parametrize("tool, argv, fragment", [
+  ("learning_curve.py", ["OUT/nope.log", "OUT/c.png"], "nope.log is no file"),
+  ("frame_strip.py", ["OUT/nope.mp4", "OUT/s.png"], "nope.mp4 is no file"),
+  ("bench_scenes.py", ["--scenes", "kitchen"], "no scene kitchen; choose from walkgrab"),
+  ("bench_scenes.py", ["--nworld", "0"], "world counts and steps of at least 1"),
+])
+def test_the_tools_refuse_bad_input_with_a_usage_line(tmp_path, tool, argv, fragment):
+  import subprocess
+  import sys
+
+  script = Path(__file__).resolve().parents[1] / "tools" / tool
+  out = subprocess.run([sys.executable, str(script), *[a.replace("OUT", str(tmp_path)) for a in argv]],
+                       capture_output=True, text=True)
+  assert out.returncode == 2 and fragment in out.stderr and "Traceback" not in out.stderr, out.stderr
+  assert not any(tmp_path.iterdir())

@@ -70,9 +70,17 @@ def main() -> None:
   parser.add_argument("--scenes", default=",".join(SCENES))
   parser.add_argument("--json", default=None)
   args = parser.parse_args()
-  rows = [
-    measure(name, int(n), args.device, args.steps) for name in args.scenes.split(",") for n in args.nworld.split(",")
-  ]
+  scenes = args.scenes.split(",")
+  unknown = [name for name in scenes if name not in SCENES]
+  if unknown:
+    parser.error(f"--scenes: no scene {', '.join(unknown)}; choose from {', '.join(SCENES)}")
+  try:
+    nworlds = [int(n) for n in args.nworld.split(",")]
+  except ValueError:
+    nworlds = []
+  if not nworlds or min(nworlds) < 1 or args.steps < 1:
+    parser.error(f"--nworld {args.nworld} --steps {args.steps}: give world counts and steps of at least 1, e.g. --nworld 8,1024")
+  rows = [measure(name, n, args.device, args.steps) for name in scenes for n in nworlds]
   s = grasp_sim_cfg()
   print(f"G1+WUJI, dt {s.timestep:.5f} s x {DECIMATION}, {s.solver} it {s.iterations} ls {s.ls_iterations}, "
         f"{s.cone} impratio {s.impratio}, nconmax {s.nconmax}, njmax {s.njmax}")

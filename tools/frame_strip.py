@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
@@ -21,6 +22,10 @@ def main() -> None:
   parser.add_argument("--frames", type=int, default=6)
   parser.add_argument("--width", type=int, default=320, help="width of each frame in the strip [px]")
   args = parser.parse_args()
+  if not Path(args.video).is_file():
+    parser.error(f"{args.video} is no file; give a video (.mp4, .gif, .webm)")
+  if args.frames < 1 or args.width < 1:
+    parser.error(f"--frames {args.frames} --width {args.width}: both must be at least 1")
   frames = imageio.mimread(args.video, memtest=False)
   if len(frames) < args.frames:
     raise SystemExit(f"error: {args.video} has {len(frames)} frames, fewer than --frames {args.frames}")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+from pathlib import Path
 
 from coordex.train.train_log import parse
 
@@ -30,6 +31,10 @@ def main() -> None:
   parser.add_argument("out")
   parser.add_argument("--every", type=int, default=10, help="keep every Nth iteration (and the last)")
   args = parser.parse_args()
+  if not Path(args.log).is_file():
+    parser.error(f"{args.log} is no file; give a coordex-train train.log")
+  if args.every < 1:
+    parser.error(f"--every {args.every}: must be at least 1")
   with open(args.log) as f:
     rows = parse(f.read())
   if not rows:

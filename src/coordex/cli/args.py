@@ -148,7 +148,19 @@ def output_file(name: str, text: str, suffixes: tuple[str, ...]) -> Path:
     raise UsageError(f"{name}={text} is a folder; give a {' or '.join(suffixes)} file inside one")
   if not path.parent.is_dir():
     raise UsageError(f"{name}={text}: the folder {path.parent} does not exist; create it first")
+  _check_writable(name, text, path.parent)
   return path
+
+
+def _check_writable(name: str, text: str, folder: Path) -> None:
+  """Make and remove a scratch file in folder: permissions alone do not tell (root, read-only mounts, /proc)."""
+  import tempfile
+
+  try:
+    with tempfile.TemporaryFile(dir=folder):
+      pass
+  except OSError as err:
+    raise UsageError(f"{name}={text}: cannot write in {folder} ({err.strerror}); give a path in a writable folder") from None
 
 
 def output_folder(name: str, text: str) -> Path:
@@ -159,6 +171,8 @@ def output_folder(name: str, text: str) -> Path:
   above = next((p for p in path.parents if p.exists()), None)
   if above is not None and not above.is_dir():
     raise UsageError(f"{name}={text}: {above} is a file, so no folder can be made inside it; give another folder")
+  if above is not None:
+    _check_writable(name, text, above)
   return path
 
 
@@ -179,6 +193,9 @@ def load_run(option: str, value: str | None) -> tuple[Path, dict]:
   path = Path(value)
   if not path.exists():
     raise UsageError(f"{option}={path} does not exist; give a run folder or a model_<it>.pt file")
+  if path.is_file() and path.suffix != ".pt":
+    raise UsageError(f"{option}={path} is a {path.suffix or 'suffix-less'} file, not a checkpoint; give its run folder "
+                     "or a model_<it>.pt in one (an exported .onnx policy runs outside coordex)")
   try:
     checkpoint = latest_checkpoint(path)
     return checkpoint, read_run_info(checkpoint)
@@ -265,7 +282,7 @@ def preflight(cfg: TaskCfg) -> None:
           check()
         except (MotionFormatError, CheckpointError, PriorArtifactError) as err:
           if os.environ.get("COORDEX_DEBUG") == "1":
-            traceback.print_exc()
+            raise  # the traceback where the check failed, once
           raise UsageError(str(err)) from None
   check = getattr(cfg.agent, "preflight", None)
   if callable(check):
@@ -281,11 +298,12 @@ def user_errors():
   `error: ...` line and exit code 1; COORDEX_DEBUG=1 shows the traceback instead."""
   from coordex.motion.clip import MotionFormatError
   from coordex.priors.artifact import PriorArtifactError
+  from coordex.scene.names import UnknownName
   from coordex.train.compact import CheckpointError
 
   try:
     yield
-  except (MotionFormatError, CheckpointError, PriorArtifactError) as err:
+  except (MotionFormatError, CheckpointError, PriorArtifactError, UnknownName) as err:
     if os.environ.get("COORDEX_DEBUG") == "1":
       raise
     raise SystemExit(f"error: {err}") from None

@@ -74,9 +74,7 @@ def main(argv: list[str] | None = None) -> None:
     cfg.num_worlds = positive_int("num_worlds", opts["num_worlds"])
   device = opts["device"]
   check_device(device)
-  out = output_folder("out", opts["out"] or f"demos/{cfg.demo_name}")
-  if out.is_dir() and any(out.glob("*.npz")):
-    raise UsageError(f"out={out} already holds clips; give an empty or new folder")
+  out = _new_clip_folder("out", opts["out"] or f"demos/{cfg.demo_name}")
 
   from coordex.motion.collect import collect
 
@@ -88,6 +86,14 @@ def main(argv: list[str] | None = None) -> None:
     raise SystemExit(1)
 
 
+def _new_clip_folder(option: str, text: str) -> Path:
+  """A folder clips are recorded into: writable, and holding no clips yet (a set is never mixed with another)."""
+  out = output_folder(option, text)
+  if out.is_dir() and any(out.glob("*.npz")):
+    raise UsageError(f"{option}={out} already holds clips; give an empty or new folder")
+  return out
+
+
 def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthetic_text: str) -> None:
   from coordex_tasks.robots import HANDS
 
@@ -96,9 +102,7 @@ def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthe
   seed, synthetic = whole_number("seed", seed_text), whole_number("synthetic", synthetic_text)
   if synthetic < 0:
     raise UsageError(f"synthetic={synthetic}: must be 0 or more")
-  output_folder("hand_library", str(out))
-  if out.is_dir() and any(out.glob("*.npz")):
-    raise UsageError(f"hand_library={out} already holds clips; give an empty or new folder")
+  _new_clip_folder("hand_library", str(out))
   from coordex.motion.clip import MotionFormatError
   from coordex.motion.library import motion_files
 

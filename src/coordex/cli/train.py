@@ -18,6 +18,7 @@ from coordex.cli.args import (
   user_errors,
 )
 from coordex.envs.registry import list_tasks
+from coordex.train.agent_cfg import DistillationRunnerCfg
 from coordex.train.checkpoint import require_training_state
 
 USAGE = __doc__
@@ -56,6 +57,9 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as err:
       raise SystemExit(f"error: {err}") from None
   cfg = build_task_cfg(task, overrides)
+  if init is not None and isinstance(cfg.agent, DistillationRunnerCfg):
+    raise UsageError(f"init= starts a PPO run from weights; {task} distills a student from its agent.teacher "
+                     "(leave init= out)")
 
   from coordex.train.runner import IncompatibleInit, Terminated, train  # slow imports: only after the args are valid
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from coordex.envs.cfg_checks import check_entities, check_ranges
 from coordex.scene.scene_cfg import SceneCfg
 from coordex.sim.sim_cfg import SimCfg
 
@@ -55,3 +56,5 @@ class ManagerBasedRlEnvCfg:
       raise ValueError(f"decimation must be >= 1 physics steps per control step, got {self.decimation}")
     if self.episode_length_s <= 0:
       raise ValueError(f"episode_length_s must be positive, got {self.episode_length_s}")
+    check_ranges(self)
+    check_entities(self)

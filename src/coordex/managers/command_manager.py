@@ -9,6 +9,8 @@ from typing import Any
 
 import torch
 
+from coordex.scene.names import UnknownName
+
 
 @dataclass
 class CommandTermCfg:
@@ -82,7 +84,8 @@ class CommandManager:
 
   def get(self, name: str) -> torch.Tensor:
     if name not in self.terms:
-      raise KeyError(f"no command {name!r}; commands: {list(self.terms)}")
+      raise UnknownName(f"no command {name!r}; commands: {list(self.terms)} (a term reads it: keep commands.{name} "
+                        "or turn that term off too)")
     return self.terms[name].command
 
   def step(self, dt: float) -> None:

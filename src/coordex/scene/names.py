@@ -6,6 +6,14 @@ import re
 from collections.abc import Sequence
 
 
+class UnknownName(KeyError, ValueError):
+  """A name in a config (entity, joint, body, sensor, command) that the built scene or env does not have.
+  Its message lists what exists; a KeyError and a ValueError both, for callers that catch either."""
+
+  def __str__(self) -> str:
+    return str(self.args[0]) if self.args else ""
+
+
 def resolve_names(patterns: str | Sequence[str], names: Sequence[str], kind: str) -> tuple[list[int], list[str]]:
   """Indices and names of `names` that fully match any of `patterns`, in the order of `names`.
 
@@ -18,10 +26,10 @@ def resolve_names(patterns: str | Sequence[str], names: Sequence[str], kind: str
     try:
       compiled.append(re.compile(pattern))
     except re.error as err:
-      raise ValueError(f"{kind} pattern {pattern!r} is not a valid regular expression: {err}") from None
+      raise UnknownName(f"{kind} pattern {pattern!r} is not a valid regular expression: {err}") from None
   unmatched = [p.pattern for p in compiled if not any(p.fullmatch(n) for n in names)]
   if unmatched:
-    raise ValueError(f"no {kind} matches {unmatched}; available {kind}s: {list(names)}")
+    raise UnknownName(f"no {kind} matches {unmatched}; available: {list(names)}")
   ids = [i for i, n in enumerate(names) if any(p.fullmatch(n) for p in compiled)]
   return ids, [names[i] for i in ids]
 

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from coordex.scene.builder import build_spec, compile_spec
-from coordex.scene.names import resolve_names, resolve_values
+from coordex.scene.names import UnknownName, resolve_names, resolve_values
 from coordex.scene.scene_cfg import EntityCfg, SceneCfg
 
 _HINGE_OR_SLIDE = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
@@ -199,12 +199,12 @@ class Scene:
 
   def __getitem__(self, name: str) -> Entity:
     if name not in self.entities:
-      raise KeyError(f"scene has no entity {name!r}; entities: {list(self.entities)}")
+      raise UnknownName(f"scene has no entity {name!r}; entities: {list(self.entities)}")
     return self.entities[name]
 
   def sensor(self, name: str) -> SensorSlice:
     if name not in self._sensors:
-      raise KeyError(f"scene has no sensor {name!r}; sensors: {list(self._sensors)}")
+      raise UnknownName(f"scene has no sensor {name!r}; sensors: {list(self._sensors)}")
     return self._sensors[name]
 
   def nominal(self, field: str) -> torch.Tensor:

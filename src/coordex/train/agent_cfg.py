@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
+
+ACTIVATIONS = ("elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish", "mish",
+               "identity")
+"""The activation names rsl-rl's models resolve."""
+
+SCHEDULES = ("adaptive", "fixed")
 
 
 @dataclass
@@ -35,6 +42,53 @@ def _mlp_model(cfg: Any, init_std: float | None) -> dict[str, Any]:
   return out
 
 
+def _require(ok: bool, key: str, value: Any, valid: str) -> None:
+  """One line naming the key, its value and what would be valid, as overrides are typed."""
+  if not ok:
+    raise ValueError(f"{key}={value!r}: {valid}")
+
+
+def _is_number(value: Any) -> bool:
+  return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_positive(key: str, value: Any, zero_ok: bool = False) -> None:
+  ok = _is_number(value) and (value >= 0 if zero_ok else value > 0)
+  _require(ok, key, value, "must be a finite number " + ("of at least 0" if zero_ok else "above 0"))
+
+
+def _check_count(key: str, value: Any) -> None:
+  ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+  _require(ok, key, value, "must be a whole number of at least 1")
+
+
+def _check_widths(key: str, dims: Any) -> None:
+  ok = isinstance(dims, (tuple, list)) and len(dims) > 0 and all(
+    isinstance(d, int) and not isinstance(d, bool) and d >= 1 for d in dims)
+  _require(ok, key, dims, "give one or more layer widths of at least 1, e.g. [512,256,128]")
+
+
+def _check_activation(key: str, name: Any) -> None:
+  _require(name in ACTIVATIONS, key, name, f"choose one of {', '.join(ACTIVATIONS)}")
+
+
+def _check_model(key: str, cfg: Any) -> None:
+  """The layer widths and activation of an MLP, coordinated actor or latent student."""
+  for name in ("hidden_dims", "trunk_dims", "head_dims"):
+    if hasattr(cfg, name):
+      _check_widths(f"{key}.{name}", getattr(cfg, name))
+  _check_activation(f"{key}.activation", cfg.activation)
+  for name in ("body_dim", "latent_dim"):
+    if hasattr(cfg, name):
+      _check_count(f"{key}.{name}", getattr(cfg, name))
+
+
+def _check_runner(cfg: Any) -> None:
+  """The rollout and checkpoint counts every runner shares."""
+  for name in ("num_steps_per_env", "max_iterations", "save_interval"):
+    _check_count(f"agent.{name}", getattr(cfg, name))
+
+
 @dataclass
 class PpoAlgorithmCfg:
   """PPO hyperparameters (names as in rsl-rl)."""
@@ -52,6 +106,18 @@ class PpoAlgorithmCfg:
   schedule: str = "adaptive"
   """adaptive (KL-targeted learning rate) or fixed."""
   desired_kl: float = 0.01
+
+  def check(self, key: str) -> None:
+    for name in ("num_learning_epochs", "num_mini_batches"):
+      _check_count(f"{key}.{name}", getattr(self, name))
+    for name in ("clip_param", "learning_rate", "max_grad_norm", "desired_kl"):
+      _check_positive(f"{key}.{name}", getattr(self, name))
+    for name in ("value_loss_coef", "entropy_coef"):
+      _check_positive(f"{key}.{name}", getattr(self, name), zero_ok=True)
+    for name in ("gamma", "lam"):
+      value = getattr(self, name)
+      _require(_is_number(value) and 0 <= value <= 1, f"{key}.{name}", value, "must lie in [0, 1]")
+    _require(self.schedule in SCHEDULES, f"{key}.schedule", self.schedule, f"choose one of {', '.join(SCHEDULES)}")
 
 
 @dataclass
@@ -78,6 +144,14 @@ class PpoRunnerCfg:
   """Observation groups the actor reads."""
   critic_obs_groups: tuple[str, ...] = ("critic",)
   """Observation groups the critic reads."""
+
+  def __post_init__(self) -> None:
+    """Refuse settings rsl-rl would fail on only once the env is built (or would train nonsense with)."""
+    _check_runner(self)
+    _check_positive("agent.init_noise_std", self.init_noise_std)
+    _check_model("agent.actor", self.actor)
+    _check_model("agent.critic", self.critic)
+    self.algorithm.check("agent.algorithm")
 
   def to_rsl_rl(self) -> dict[str, Any]:
     def model(cfg: MlpCfg, stochastic: bool) -> dict[str, Any]:
@@ -121,6 +195,20 @@ class VaeDistillationCfg:
   """KL(q || p) weight at the start and at the end of the annealing."""
   kl_anneal_updates: tuple[int, int] = (15000, 20000)
   """Updates between which the KL weight moves linearly (the count is saved with the run)."""
+
+  def check(self, key: str) -> None:
+    for name in ("num_learning_epochs", "gradient_length"):
+      _check_count(f"{key}.{name}", getattr(self, name))
+    for name in ("learning_rate", "max_grad_norm"):
+      _check_positive(f"{key}.{name}", getattr(self, name))
+    for name in ("action_weight", "smoothness_weight"):
+      _check_positive(f"{key}.{name}", getattr(self, name), zero_ok=True)
+    for name, valid in (("kl_weight", "two weights of at least 0"), ("kl_anneal_updates", "two update counts, start <= end")):
+      pair = getattr(self, name)
+      ok = isinstance(pair, (tuple, list)) and len(pair) == 2 and all(_is_number(v) and v >= 0 for v in pair)
+      if name == "kl_anneal_updates":
+        ok = ok and pair[0] <= pair[1]
+      _require(ok, f"{key}.{name}", pair, valid)
 
 
 @dataclass
@@ -169,6 +257,14 @@ class DistillationRunnerCfg:
     if not (checkpoint.parent / RUN_FILE).is_file():
       raise ValueError(f"agent.teacher={self.teacher}: {checkpoint.parent} has no {RUN_FILE} (not a coordex-train run)")
     return checkpoint
+
+  def __post_init__(self) -> None:
+    _check_runner(self)
+    _check_model("agent.teacher_model", self.teacher_model)
+    _check_model("agent.student", self.student)
+    lo, hi = self.student.logvar_range
+    _require(lo < hi, "agent.student.logvar_range", self.student.logvar_range, "give (low, high) with low < high")
+    self.algorithm.check("agent.algorithm")
 
   def preflight(self) -> None:
     self.teacher_checkpoint()

@@ -6,6 +6,7 @@ import contextlib
 import datetime
 import os
 import random
+import shutil
 import signal
 import statistics
 import time
@@ -131,14 +132,35 @@ def _save_for_resume(runner: CoordexRunner, run_dir: Path, ranks, reason: str) -
     print(f"{reason}: saved {path}; continue with resume={run_dir}", flush=True)
 
 
-def _init_weights(runner: CoordexRunner, init: Path, obs_dims: dict[str, int], action_dim: int) -> None:
-  checkpoint = latest_checkpoint(init)
-  info = read_run_info(checkpoint)
+def _check_init_sizes(init: Path, obs_dims: dict[str, int], action_dim: int) -> None:
+  info = read_run_info(latest_checkpoint(init))
   if info["action_dim"] != action_dim or info["obs_dims"] != obs_dims:
     raise IncompatibleInit(
       f"init={init}: its sizes (obs {info['obs_dims']}, actions {info['action_dim']}) differ from this env's "
       f"(obs {obs_dims}, actions {action_dim}); initialize from a run with the same observation and action sizes"
     )
+
+
+@contextlib.contextmanager
+def _removed_if_setup_fails(run_dir: Path | None):
+  """A new run folder is removed again when the run cannot start (weights that do not load, a teacher
+  that does not fit), so no empty run is left for a later resume= or coordex-eval to pick up."""
+  made = None  # the outermost folder this run will create (the experiment folder on a first run)
+  if run_dir is not None and not run_dir.exists():
+    made = run_dir
+    while not made.parent.exists():
+      made = made.parent
+  try:
+    yield
+  except BaseException:
+    if made is not None and made.exists():
+      shutil.rmtree(made)
+    raise
+
+
+def _init_weights(runner: CoordexRunner, init: Path) -> None:
+  checkpoint = latest_checkpoint(init)
+  info = read_run_info(checkpoint)
   saved = read_checkpoint(checkpoint, runner.device)
   try:
     runner.alg.load(saved, load_cfg={"actor": True, "critic": True}, strict=True)
@@ -201,6 +223,9 @@ def train(
   `init` starts a new run from another run's actor and critic weights (with their normalizers), for
   example a related task's policy with the same observation and action sizes; the optimizer and the
   iteration count start fresh."""
+  distilling = isinstance(cfg.agent, DistillationRunnerCfg)
+  if init is not None and distilling:
+    raise IncompatibleInit("init= starts a PPO run from weights; a distillation run starts from its agent.teacher")
   seed_everything(cfg.seed)
   env = ManagerBasedRlEnv(cfg)
   print(env.describe(), flush=True)
@@ -213,25 +238,26 @@ def train(
     run_dir = checkpoint.parent
   else:
     run_dir = make_run_dir(cfg, log_root)
+    if init is not None:  # sizes before any file is written
+      _check_init_sizes(init, obs_dims, vec_env.num_actions)
   ranks = rank_info()
-  if ranks.is_main:  # under torchrun only rank 0 writes; the others train silently
-    write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions)
-  log_dir = str(run_dir) if ranks.is_main else None
-  max_seconds = 60.0 * max_minutes if max_minutes is not None else None
-  runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device), max_seconds=max_seconds)
-  if checkpoint is not None:
-    require_training_state(checkpoint)
-    runner.load(str(checkpoint), map_location=str(env.device))
-    # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
-    runner.current_learning_iteration += 1
-    print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
-  distilling = isinstance(cfg.agent, DistillationRunnerCfg)
-  if init is not None:
-    if distilling:
-      raise IncompatibleInit("init= starts a PPO run from weights; a distillation run starts from its agent.teacher")
-    _init_weights(runner, init, obs_dims, vec_env.num_actions)
-  if distilling and checkpoint is None:  # a resumed distillation run has its teacher in the checkpoint
-    _load_teacher(runner, cfg.agent, obs_dims, vec_env.num_actions)
+  with _removed_if_setup_fails(run_dir if checkpoint is None and ranks.is_main else None):
+    if ranks.is_main:  # under torchrun only rank 0 writes; the others train silently
+      write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions)
+    log_dir = str(run_dir) if ranks.is_main else None
+    max_seconds = 60.0 * max_minutes if max_minutes is not None else None
+    runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device),
+                           max_seconds=max_seconds)
+    if checkpoint is not None:
+      require_training_state(checkpoint)
+      runner.load(str(checkpoint), map_location=str(env.device))
+      # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
+      runner.current_learning_iteration += 1
+      print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
+    if init is not None:
+      _init_weights(runner, init)
+    if distilling and checkpoint is None:  # a resumed distillation run has its teacher in the checkpoint
+      _load_teacher(runner, cfg.agent, obs_dims, vec_env.num_actions)
   first_it = runner.current_learning_iteration
   remaining = cfg.agent.max_iterations - first_it
   start = time.time()
