@@ -77,7 +77,7 @@ def wrist_velocity_b(env: Any, entity: str = "robot", body: str | None = None) -
   if ids.numel() != 1:
     raise ValueError(f"wrist body {body!r} matches {ids.numel()} bodies of {entity!r}; give one body's name")
   lin, ang = state.body_velocity_w(env, ids)
-  inv = quat_conjugate(env.sim.xquat[:, ids[0]])
+  inv = quat_conjugate(env.sim.xquat[:, ids][:, 0])  # a tensor index: ids[0] would be read on the host
   return torch.cat([quat_apply(inv, lin[:, 0]), quat_apply(inv, ang[:, 0])], dim=1)
 
 

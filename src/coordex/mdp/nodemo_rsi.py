@@ -48,7 +48,7 @@ def update_unlocked(unlocked: torch.Tensor, sr: torch.Tensor, fill: torch.Tensor
                     threshold: float) -> torch.Tensor:
   """Stage 0 is always unlocked; stage k once stage k-1 is, with SR_{k-1} > threshold and fill_k >= min."""
   out = unlocked.clone()
-  out[0] = True
+  out[0].fill_(True)  # fill_, not `out[0] = True`, which copies through a host tensor (no capture on CUDA)
   for k in range(1, out.numel()):
     out[k] = out[k] | (out[k - 1] & (sr[k - 1] > threshold) & (fill[k] >= min_snapshots))
   return out
@@ -71,10 +71,10 @@ def stage_probabilities(cfg: StageCommandCfg, sr: torch.Tensor, fill: torch.Tens
   `fixed_weights` (S,) (0 for stage 0, then cfg.fixed_weights) is made from the config when not
   given; a caller inside a captured graph passes it prebuilt (no host-to-device copies there)."""
   later = unlocked.clone()
-  later[0] = False
+  later[0].fill_(False)
   if cfg.adaptive:
     occupancy = fill.float().clone()
-    occupancy[0] = cfg.capacity
+    occupancy[0].fill_(cfg.capacity)
     weight = torch.clamp(1.0 - sr, min=cfg.difficulty_floor) ** cfg.difficulty_power * torch.log1p(occupancy)
     weight = torch.where(unlocked, weight, torch.zeros_like(weight))
     adaptive = weight / weight.sum().clamp(min=1e-12)
@@ -231,9 +231,10 @@ class StageCommand(CommandTerm):
     self.object_start_z[env_ids] = torch.where(target > 0, self.start_z_buffer[target, index], self._object_z()[env_ids])
     self.stage[env_ids] = target
     self.attempt_stage[env_ids] = target
-    self.dwell[env_ids] = 0
-    self.pending[env_ids] = False
-    self.advanced[env_ids] = False
+    # index_fill_, not `x[env_ids] = 0`: a Python value put at tensor indices is copied to the GPU first.
+    self.dwell.index_fill_(0, env_ids, 0)
+    self.pending.index_fill_(0, env_ids, False)
+    self.advanced.index_fill_(0, env_ids, False)
     self.last_shares.copy_(torch.zeros_like(self.last_shares).index_add_(0, target, torch.ones(n, device=p.device)) / n)
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:

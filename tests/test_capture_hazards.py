@@ -1,0 +1,86 @@
+"""On CUDA the scoring, observing and resetting of each step are captured graphs; an op that reads
+on the host inside them breaks the capture and the env runs eagerly for good (a GPU-only warning).
+Here every task's captured functions run on the CPU under `CaptureHazards`, across steps and
+partial resets, and must issue none of those ops."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from coordex.envs import ManagerBasedRlEnv, make_task_cfg
+from coordex.sim.capture_check import CaptureHazards, watched
+from coordex.train.overrides import apply_overrides
+
+DEMO = sorted((Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab").glob("*.npz"))[0]
+NUM_ENVS = 4
+
+
+@pytest.fixture(scope="module")
+def hand_clips(tmp_path_factory) -> Path:
+  from coordex_tasks.tracking_hand.hand_library import build_hand_library
+
+  out = tmp_path_factory.mktemp("hand")
+  build_hand_library(DEMO, out, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(2.0, 2.0))
+  return out
+
+
+def _watch_captured_work(env: ManagerBasedRlEnv) -> CaptureHazards:
+  """Run what TensorGraph captures on CUDA (scoring, observing, the resets of finished worlds) under
+  the hazard recorder; the env's first full reset is not captured and is left out."""
+  hazards = CaptureHazards()
+  for graph in (env._score_graph, env._observe_graph):
+    graph._fn = watched(graph._fn, hazards, warmup=graph._warmup)
+  # One reset graph per number of worlds reset, captured on the second reset of that many.
+  env._reset_idx = watched(env._reset_idx, hazards, warmup=1, key=lambda env_ids, **_: env_ids.numel())
+  return hazards
+
+
+@pytest.mark.parametrize("task", [
+  "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "WalkGrab", "WalkGrabAllJoint", "WalkPickTurn",
+  "OpenFridge",
+])
+def test_the_captured_step_reads_nothing_on_the_host(task, tiny_priors, hand_clips):
+  overrides = [f"scene.num_envs={NUM_ENVS}", "device=cpu", "episode_length_s=0.15"]
+  cfg = make_task_cfg(task)
+  if task == "HandTracking":
+    overrides.append(f"commands.motion.motions={hand_clips}")
+  if hasattr(cfg.actions, "body") and hasattr(cfg.actions.body, "prior"):
+    overrides.append(f"actions.body.prior={tiny_priors['body']}")
+  if hasattr(cfg.actions, "hand") and hasattr(cfg.actions.hand, "prior"):
+    overrides.append(f"actions.hand.prior={tiny_priors['hand']}")
+  env = ManagerBasedRlEnv(apply_overrides(cfg, overrides))
+  env.reset()
+  hazards = _watch_captured_work(env)
+  # Staggered episode clocks: worlds end on different steps, so resets of one, two and all worlds run.
+  env.episode_length_buf.copy_(torch.arange(NUM_ENVS) * 2)
+  gen = torch.Generator().manual_seed(0)
+  resets = 0
+  for _ in range(14):
+    done_before = env.episode_length_buf.clone()
+    env.step(0.5 * torch.randn(NUM_ENVS, env.action_manager.action_dim, generator=gen))
+    resets += int((env.episode_length_buf < done_before).sum())
+  assert resets >= NUM_ENVS, "every world was meant to reset at least once"
+  assert not hazards.report(), f"{task}: ops a CUDA graph capture cannot hold:\n" + "\n".join(hazards.report())
+
+
+def test_the_recorder_names_each_host_read_and_where_it_came_from():
+  hazards = CaptureHazards()
+  x = torch.arange(6.0)
+  with hazards:
+    mask = x > 2
+    x.sum().item()
+    x[mask]
+    x[torch.arange(2)] = 0.0
+    x[0] = 1.0
+    torch.tensor([1.0, 2.0])
+    # The capturable forms.
+    torch.where(mask, x, 0.0)
+    x.index_fill_(0, torch.arange(2), 0.0)
+    x[0].fill_(1.0)
+    x[:2] = 1.0
+  ops = [op for _, op, _ in hazards.found]
+  assert ops == ["aten._local_scalar_dense", "aten.index", "aten.index_put_", "aten.copy_", "aten.lift_fresh"], ops
+  assert all(where.startswith("outside coordex") for where, _, _ in hazards.found)
