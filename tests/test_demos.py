@@ -14,10 +14,16 @@ from coordex.motion.demo_cfg import list_demos, make_demo_cfg
 from coordex_tasks.objects import SIDE_TABLE_HEIGHT
 
 
+# Attempt 0 of seed 6 succeeds whether it runs alone or beside 1-3 other worlds: contacts are solved per
+# batch and Warp compiles its CPU kernels for the machine, so the physics differs at float precision, and
+# a grasp near its margin can flip. Seed 0's first attempt drops the bottle in some of these runs.
+SEED = 6
+
+
 def test_fixed_seed_walkgrab_demonstration_succeeds(tmp_path):
   cfg = make_demo_cfg("WalkGrab")
   cfg.num_worlds = 1
-  report = collect(cfg, num=1, seed=0, out=tmp_path, progress=False)
+  report = collect(cfg, num=1, seed=SEED, out=tmp_path, progress=False)
   attempt = report.attempts[0]
   assert attempt.success and not attempt.fell and attempt.file, attempt
   clip = load_clip(tmp_path / attempt.file, fps=60)

@@ -144,13 +144,17 @@ def _tip(hand_spec: HandSpec, finger: str) -> RewardTermCfg | None:
 
 @dataclass
 class HandTrackingRewards:
-  thumb_tip: RewardTermCfg | None = field(default_factory=lambda: _tip(WUJI, "thumb"))
-  index_tip: RewardTermCfg | None = field(default_factory=lambda: _tip(WUJI, "index"))
-  middle_tip: RewardTermCfg | None = field(default_factory=lambda: _tip(WUJI, "middle"))
-  ring_tip: RewardTermCfg | None = field(default_factory=lambda: _tip(WUJI, "ring"))
-  little_tip: RewardTermCfg | None = field(default_factory=lambda: _tip(WUJI, "little"))
-  level1: RewardTermCfg = field(default_factory=lambda: _group(WUJI.proximal_bodies, *LEVEL_TERMS["level1"][:2]))
-  level2: RewardTermCfg = field(default_factory=lambda: _group(WUJI.distal_bodies, *LEVEL_TERMS["level2"][:2]))
+  """The hand's keypoint terms come from `hand_tracking_rewards(hand)` (a finger the hand lacks: None)."""
+
+  thumb_tip: RewardTermCfg | None = None
+  index_tip: RewardTermCfg | None = None
+  middle_tip: RewardTermCfg | None = None
+  ring_tip: RewardTermCfg | None = None
+  little_tip: RewardTermCfg | None = None
+  level1: RewardTermCfg | None = None
+  """The proximal links (LEVEL_TERMS)."""
+  level2: RewardTermCfg | None = None
+  """The distal links (LEVEL_TERMS)."""
   keypoint_velocity: RewardTermCfg = term(RewardTermCfg, func=hand.keypoint_velocity_exp, weight=0.1, params=_MOTION)
   power: RewardTermCfg = term(RewardTermCfg, func=hand.power_exp, weight=0.5, params={"k": 10.0})
   action_rate: RewardTermCfg = term(RewardTermCfg, func=mdp.action_rate_l2, weight=-0.01)
@@ -158,6 +162,7 @@ class HandTrackingRewards:
 
 
 def hand_tracking_rewards(hand_spec: HandSpec) -> HandTrackingRewards:
+  """The reward table on `hand_spec`'s fingertips and link levels."""
   return HandTrackingRewards(
     **{f"{f}_tip": _tip(hand_spec, f) for f in TIP_TERMS},
     level1=_group(hand_spec.proximal_bodies, *LEVEL_TERMS["level1"][:2]),
@@ -198,17 +203,18 @@ def _tip_error(hand_spec: HandSpec, finger: str) -> MetricTermCfg | None:
 @dataclass
 class HandTrackingMetrics:
   """Per-episode mean keypoint errors [mm], as coordex-eval prints them; the completion rate (episodes
-  that reach the clip end or the time limit) is 1 - the failure rate it prints."""
+  that reach the clip end or the time limit) is 1 - the failure rate it prints. Built on a hand by
+  `hand_tracking_metrics(hand)` (a finger the hand lacks: None)."""
 
-  fingertips_mm: MetricTermCfg = field(default_factory=lambda: _error(WUJI.fingertip_sites))
-  thumb_tip_mm: MetricTermCfg | None = field(default_factory=lambda: _tip_error(WUJI, "thumb"))
-  index_tip_mm: MetricTermCfg | None = field(default_factory=lambda: _tip_error(WUJI, "index"))
-  middle_tip_mm: MetricTermCfg | None = field(default_factory=lambda: _tip_error(WUJI, "middle"))
-  ring_tip_mm: MetricTermCfg | None = field(default_factory=lambda: _tip_error(WUJI, "ring"))
-  little_tip_mm: MetricTermCfg | None = field(default_factory=lambda: _tip_error(WUJI, "little"))
-  level1_mm: MetricTermCfg = field(default_factory=lambda: _error(WUJI.proximal_bodies))
-  level2_mm: MetricTermCfg = field(default_factory=lambda: _error(WUJI.distal_bodies))
-  palm_mm: MetricTermCfg = field(default_factory=lambda: _error((WUJI.palm_body,)))
+  fingertips_mm: MetricTermCfg | None = None
+  thumb_tip_mm: MetricTermCfg | None = None
+  index_tip_mm: MetricTermCfg | None = None
+  middle_tip_mm: MetricTermCfg | None = None
+  ring_tip_mm: MetricTermCfg | None = None
+  little_tip_mm: MetricTermCfg | None = None
+  level1_mm: MetricTermCfg | None = None
+  level2_mm: MetricTermCfg | None = None
+  palm_mm: MetricTermCfg | None = None
 
 
 def hand_tracking_metrics(hand_spec: HandSpec) -> HandTrackingMetrics:
@@ -239,10 +245,10 @@ class HandTrackingCfg(TaskCfg, task="HandTracking"):
   commands: HandTrackingCommands = field(default_factory=HandTrackingCommands)
   actions: HandTrackingActions = field(default_factory=HandTrackingActions)
   observations: HandTrackingObservations = field(default_factory=HandTrackingObservations)
-  rewards: HandTrackingRewards = field(default_factory=HandTrackingRewards)
+  rewards: HandTrackingRewards = field(default_factory=lambda: hand_tracking_rewards(WUJI))
   terminations: HandTrackingTerminations = field(default_factory=HandTrackingTerminations)
   events: HandTrackingEvents = field(default_factory=HandTrackingEvents)
-  metrics: HandTrackingMetrics = field(default_factory=HandTrackingMetrics)
+  metrics: HandTrackingMetrics = field(default_factory=lambda: hand_tracking_metrics(WUJI))
   agent: PpoRunnerCfg = field(default_factory=_hand_tracking_agent)
   cpu_num_envs: int = 16
 
