@@ -39,13 +39,13 @@ def _watch_captured_work(env: ManagerBasedRlEnv) -> CaptureHazards:
 
 
 @pytest.mark.parametrize("task", [
-  "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "WalkGrab", "WalkGrabAllJoint", "WalkPickTurn",
-  "OpenFridge",
+  "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "BodyPrior", "HandPrior", "WalkGrab",
+  "WalkGrabAllJoint", "WalkGrabMonolithic", "WalkPickTurn", "OpenFridge",
 ])
 def test_the_captured_step_reads_nothing_on_the_host(task, tiny_priors, hand_clips):
   overrides = [f"scene.num_envs={NUM_ENVS}", "device=cpu", "episode_length_s=0.15"]
   cfg = make_task_cfg(task)
-  if task == "HandTracking":
+  if task in ("HandTracking", "HandPrior"):
     overrides.append(f"commands.motion.motions={hand_clips}")
   if hasattr(cfg.actions, "body") and hasattr(cfg.actions.body, "prior"):
     overrides.append(f"actions.body.prior={tiny_priors['body']}")
