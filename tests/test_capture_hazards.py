@@ -1,7 +1,9 @@
-"""On CUDA the scoring, observing and resetting of each step are captured graphs; an op that reads
-on the host inside them breaks the capture and the env runs eagerly for good (a GPU-only warning).
-Here every task's captured functions run on the CPU under `CaptureHazards`, across steps and
-partial resets, and must issue none of those ops."""
+"""On CUDA the scoring, observing and resetting of each step are captured graphs. Two faults break
+them, and both show only on a GPU: an op that reads on the host (the capture fails, the env runs
+eagerly for good, with a warning), and a term that rebinds a state attribute to a new tensor (replays
+keep reading and writing the old one, silently). Here every task's captured functions run on the CPU
+across steps and partial resets, under `CaptureHazards`, and every manager's state tensors must keep
+their storage."""
 
 from __future__ import annotations
 
@@ -27,6 +29,36 @@ def hand_clips(tmp_path_factory) -> Path:
   return out
 
 
+MANAGERS = ("command_manager", "action_manager", "termination_manager", "reward_manager", "metrics_manager")
+
+
+def _storage(obj, path: str, out: dict[str, int], seen: set[int]) -> None:
+  if id(obj) in seen:
+    return
+  seen.add(id(obj))
+  if isinstance(obj, torch.Tensor):
+    out[path] = obj.data_ptr()
+    return
+  if isinstance(obj, dict):
+    items = [(f"{path}[{k!r}]", v) for k, v in obj.items()]
+  elif isinstance(obj, (list, tuple)):
+    items = [(f"{path}[{i}]", v) for i, v in enumerate(obj)]
+  elif hasattr(obj, "__dict__") and type(obj).__module__.startswith(("coordex", "coordex_tasks")):
+    items = [(f"{path}.{k}", v) for k, v in vars(obj).items() if k not in ("env", "_env", "cfg")]
+  else:
+    return
+  for p, v in items:
+    _storage(v, p, out, seen)
+
+
+def _snapshot(env: ManagerBasedRlEnv) -> dict[str, int]:
+  """Storage address of every tensor the managers and their terms hold, by attribute path."""
+  out: dict[str, int] = {}
+  for name in MANAGERS:
+    _storage(getattr(env, name), name, out, set())
+  return out
+
+
 def _watch_captured_work(env: ManagerBasedRlEnv) -> CaptureHazards:
   """Run what TensorGraph captures on CUDA (scoring, observing, the resets of finished worlds) under
   the hazard recorder; the env's first full reset is not captured and is left out."""
@@ -42,7 +74,7 @@ def _watch_captured_work(env: ManagerBasedRlEnv) -> CaptureHazards:
   "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "BodyPrior", "HandPrior", "WalkGrab",
   "WalkGrabAllJoint", "WalkGrabMonolithic", "WalkPickTurn", "OpenFridge",
 ])
-def test_the_captured_step_reads_nothing_on_the_host(task, tiny_priors, hand_clips):
+def test_the_captured_step_reads_nothing_on_the_host_and_keeps_its_state_in_place(task, tiny_priors, hand_clips):
   overrides = [f"scene.num_envs={NUM_ENVS}", "device=cpu", "episode_length_s=0.15"]
   cfg = make_task_cfg(task)
   if task in ("HandTracking", "HandPrior"):
@@ -53,6 +85,7 @@ def test_the_captured_step_reads_nothing_on_the_host(task, tiny_priors, hand_cli
     overrides.append(f"actions.hand.prior={tiny_priors['hand']}")
   env = ManagerBasedRlEnv(apply_overrides(cfg, overrides))
   env.reset()
+  before = _snapshot(env)
   hazards = _watch_captured_work(env)
   # Staggered episode clocks: worlds end on different steps, so resets of one, two and all worlds run.
   env.episode_length_buf.copy_(torch.arange(NUM_ENVS) * 2)
@@ -64,6 +97,10 @@ def test_the_captured_step_reads_nothing_on_the_host(task, tiny_priors, hand_cli
     resets += int((env.episode_length_buf < done_before).sum())
   assert resets >= NUM_ENVS, "every world was meant to reset at least once"
   assert not hazards.report(), f"{task}: ops a CUDA graph capture cannot hold:\n" + "\n".join(hazards.report())
+  after = _snapshot(env)
+  assert len(before) > 20
+  rebound = [path for path, ptr in before.items() if path in after and after[path] != ptr]
+  assert not rebound, f"{task}: these tensors were replaced instead of written in place: {rebound}"
 
 
 def test_the_recorder_names_each_host_read_and_where_it_came_from():

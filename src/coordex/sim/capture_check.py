@@ -7,7 +7,7 @@ the env falls back to eager launches for good, which only shows on a GPU as a wa
 coordex code that issued each, so a CPU test can refuse them before GPU minutes are spent.
 
 Not seen here: reads that bypass torch's dispatcher (`.tolist()`, `.numpy()`), rebinding of state
-tensors (tests/test_state_in_place.py checks that), and Python state that changes per call.
+tensors (tests/test_capture_hazards.py checks their storage), and Python state that changes per call.
 """
 
 from __future__ import annotations
