@@ -147,6 +147,8 @@ CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "
   ("eval", [f"checkpoint={POLICIES / 'g1_velocity' / 'policy.onnx'}"], ["is a .onnx file, not a checkpoint", "run folder"]),
   ("play", [f"checkpoint={POLICIES / 'g1_velocity'}", "video=/proc/coordex.mp4"], ["video=", "cannot write in /proc"]),
   ("train", ["task=Cartpole", "log_root=/proc/coordex_logs"], ["log_root=", "cannot write in /proc"]),
+  ("eval", ["task=Cartpole", f"json=OUT/{'e' * 300}.json"], ["json=...", "a name of 305 bytes", "at most 255"]),
+  ("train", ["task=Cartpole", f"log_root=OUT/{'l' * 256}/runs"], ["log_root=...", "at most 255"]),
 ])
 def test_bad_arguments_stop_with_one_line_before_anything_runs(tmp_path, monkeypatch, cli, argv, fragments):
   """Devices, output paths, empty or repeated options, misspelt options and a pipeline's stage settings:

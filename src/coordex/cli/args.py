@@ -142,6 +142,7 @@ def whole_number(name: str, text: str | None) -> int:
 def output_file(name: str, text: str, suffixes: tuple[str, ...]) -> Path:
   """A file an option writes: one of `suffixes`, not a folder, in a folder that exists."""
   path = Path(text)
+  _check_name_lengths(name, text, path)
   if path.suffix not in suffixes:
     raise UsageError(f"{name}={text}: give a {' or '.join(suffixes)} file")
   if path.is_dir():
@@ -150,6 +151,13 @@ def output_file(name: str, text: str, suffixes: tuple[str, ...]) -> Path:
     raise UsageError(f"{name}={text}: the folder {path.parent} does not exist; create it first")
   _check_writable(name, text, path.parent)
   return path
+
+
+def _check_name_lengths(name: str, text: str, path: Path) -> None:
+  """Each part of the path within the file system's limit (255 bytes on Linux and macOS)."""
+  long = next((part for part in path.parts if len(part.encode()) > 255), None)
+  if long is not None:
+    raise UsageError(f"{name}=...{long[-20:]}: a name of {len(long.encode())} bytes; file systems take at most 255")
 
 
 def _check_writable(name: str, text: str, folder: Path) -> None:
@@ -166,6 +174,7 @@ def _check_writable(name: str, text: str, folder: Path) -> None:
 def output_folder(name: str, text: str) -> Path:
   """A folder an option writes into (created when missing): neither an existing file nor inside one."""
   path = Path(text)
+  _check_name_lengths(name, text, path)
   if path.exists() and not path.is_dir():
     raise UsageError(f"{name}={text} is a file; give a folder")
   above = next((p for p in path.parents if p.exists()), None)
