@@ -113,11 +113,15 @@ def test_the_recorder_names_each_host_read_and_where_it_came_from():
     x[torch.arange(2)] = 0.0
     x[0] = 1.0
     torch.tensor([1.0, 2.0])
+    torch.bincount(torch.arange(3))
+    x * torch.tensor(2.0)
     # The capturable forms.
     torch.where(mask, x, 0.0)
     x.index_fill_(0, torch.arange(2), 0.0)
     x[0].fill_(1.0)
     x[:2] = 1.0
+    x[mask] = 0.0
   ops = [op for _, op, _ in hazards.found]
-  assert ops == ["aten._local_scalar_dense", "aten.index", "aten.index_put_", "aten.copy_", "aten.lift_fresh"], ops
+  assert ops == ["aten._local_scalar_dense", "aten.index", "aten.index_put_", "aten.copy_", "aten.lift_fresh",
+                 "aten.bincount", "aten.lift_fresh"], ops
   assert all(where.startswith("outside coordex") for where, _, _ in hazards.found)

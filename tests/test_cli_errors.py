@@ -258,3 +258,27 @@ def test_the_tools_refuse_bad_input_with_a_usage_line(tmp_path, tool, argv, frag
                        capture_output=True, text=True)
   assert out.returncode == 2 and fragment in out.stderr and "Traceback" not in out.stderr, out.stderr
   assert not any(tmp_path.iterdir())
+
+
+def test_a_failed_setup_removes_only_its_own_run_and_the_folders_it_left_empty(tmp_path):
+  from coordex.train.runner import _removed_if_setup_fails
+
+  for sibling in (False, True):
+    root = tmp_path / f"sibling_{sibling}"
+    run = root / "logs" / "exp" / "run"
+    with pytest.raises(RuntimeError), _removed_if_setup_fails(run):
+      run.mkdir(parents=True)
+      (run / "task.json").write_text("{}")
+      if sibling:  # another run starting in the same new experiment folder meanwhile
+        (run.parent / "other").mkdir()
+      raise RuntimeError("weights do not load")
+    assert not run.exists()
+    assert (run.parent / "other").is_dir() if sibling else not (root / "logs").exists()
+
+
+def test_term_fields_of_a_term_named_like_a_range_are_not_ranges():
+  from coordex.envs import make_task_cfg
+  from coordex.train.overrides import apply_overrides
+
+  cfg = apply_overrides(make_task_cfg("G1WujiVelocity"), ["rewards.target_out_of_range.stages=[2,1]"])
+  assert cfg.rewards.target_out_of_range.stages == (2, 1)

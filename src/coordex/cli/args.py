@@ -203,8 +203,9 @@ def load_run(option: str, value: str | None) -> tuple[Path, dict]:
   if not path.exists():
     raise UsageError(f"{option}={path} does not exist; give a run folder or a model_<it>.pt file")
   if path.is_file() and path.suffix != ".pt":
+    hint = " (an exported .onnx policy runs outside coordex)" if path.suffix == ".onnx" else ""
     raise UsageError(f"{option}={path} is a {path.suffix or 'suffix-less'} file, not a checkpoint; give its run folder "
-                     "or a model_<it>.pt in one (an exported .onnx policy runs outside coordex)")
+                     f"or a model_<it>.pt in one{hint}")
   try:
     checkpoint = latest_checkpoint(path)
     return checkpoint, read_run_info(checkpoint)

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from coordex.motion.clip import MotionClip, MotionFormatError
+from coordex.scene.names import UnknownName
 
 
 @dataclass
@@ -35,13 +36,13 @@ class MotionKinematics:
     try:
       return self.body_names.index(name)
     except ValueError:
-      raise KeyError(f"no body {name!r} in the clip's kinematics; bodies: {list(self.body_names)}") from None
+      raise UnknownName(f"no body {name!r} in the clip's kinematics; bodies: {list(self.body_names)}") from None
 
   def site(self, name: str) -> int:
     try:
       return self.site_names.index(name)
     except ValueError:
-      raise KeyError(f"no site {name!r} in the clip's kinematics; sites: {list(self.site_names)}") from None
+      raise UnknownName(f"no site {name!r} in the clip's kinematics; sites: {list(self.site_names)}") from None
 
   def pose(self, body: str) -> tuple[np.ndarray, np.ndarray]:
     """(T, 3) position and (T, 4) orientation of one body."""

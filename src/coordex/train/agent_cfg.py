@@ -64,12 +64,13 @@ def _check_count(key: str, value: Any) -> None:
 
 def _check_widths(key: str, dims: Any) -> None:
   ok = isinstance(dims, (tuple, list)) and len(dims) > 0 and all(
-    isinstance(d, int) and not isinstance(d, bool) and d >= 1 for d in dims)
-  _require(ok, key, dims, "give one or more layer widths of at least 1, e.g. [512,256,128]")
+    isinstance(d, int) and not isinstance(d, bool) and (d >= 1 or d == -1) for d in dims)
+  _require(ok, key, dims, "give one or more layer widths of at least 1 (-1: the input's), e.g. [512,256,128]")
 
 
 def _check_activation(key: str, name: Any) -> None:
-  _require(name in ACTIVATIONS, key, name, f"choose one of {', '.join(ACTIVATIONS)}")
+  ok = isinstance(name, str) and name.lower() in ACTIVATIONS  # rsl-rl lowercases the name
+  _require(ok, key, name, f"choose one of {', '.join(ACTIVATIONS)}")
 
 
 def _check_model(key: str, cfg: Any) -> None:

@@ -153,8 +153,16 @@ def _removed_if_setup_fails(run_dir: Path | None):
   try:
     yield
   except BaseException:
-    if made is not None and made.exists():
-      shutil.rmtree(made)
+    if made is not None and run_dir.exists():
+      shutil.rmtree(run_dir)
+      # The folders made above it go too, but only while empty: another run may have started there.
+      for parent in run_dir.parents:
+        if parent == made.parent:
+          break
+        try:
+          parent.rmdir()
+        except OSError:
+          break
     raise
 
 
