@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
-from coordex.sim.capture_check import CaptureHazards, watched
+from coordex.sim.capture_check import CaptureHazards
 from coordex.train.overrides import apply_overrides
 
 DEMO = sorted((Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab").glob("*.npz"))[0]
@@ -59,17 +59,6 @@ def _snapshot(env: ManagerBasedRlEnv) -> dict[str, int]:
   return out
 
 
-def _watch_captured_work(env: ManagerBasedRlEnv) -> CaptureHazards:
-  """Run what TensorGraph captures on CUDA (scoring, observing, the resets of finished worlds) under
-  the hazard recorder; the env's first full reset is not captured and is left out."""
-  hazards = CaptureHazards()
-  for graph in (env._score_graph, env._observe_graph):
-    graph._fn = watched(graph._fn, hazards, warmup=graph._warmup)
-  # One reset graph per number of worlds reset, captured on the second reset of that many.
-  env._reset_idx = watched(env._reset_idx, hazards, warmup=1, key=lambda env_ids, **_: env_ids.numel())
-  return hazards
-
-
 @pytest.mark.parametrize("task", [
   "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "BodyPrior", "HandPrior", "WalkGrab",
   "WalkGrabAllJoint", "WalkGrabMonolithic", "WalkPickTurn", "OpenFridge",
@@ -86,7 +75,7 @@ def test_the_captured_step_reads_nothing_on_the_host_and_keeps_its_state_in_plac
   env = ManagerBasedRlEnv(apply_overrides(cfg, overrides))
   env.reset()
   before = _snapshot(env)
-  hazards = _watch_captured_work(env)
+  hazards = env.record_capture_hazards()
   # Staggered episode clocks: worlds end on different steps, so resets of one, two and all worlds run.
   env.episode_length_buf.copy_(torch.arange(NUM_ENVS) * 2)
   gen = torch.Generator().manual_seed(0)

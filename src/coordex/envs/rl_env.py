@@ -21,6 +21,7 @@ from coordex.managers import (
 )
 from coordex.scene import Scene
 from coordex.sim import Simulation, resolve_device
+from coordex.sim.capture_check import CaptureHazards, watched
 from coordex.sim.tensor_graph import TensorGraph
 
 
@@ -244,6 +245,17 @@ class ManagerBasedRlEnv(gym.Env):
   def managers_captured(self) -> bool:
     """True once the per-step manager work replays as CUDA graphs."""
     return self._score_graph.captured and self._observe_graph.captured
+
+  def record_capture_hazards(self) -> CaptureHazards:
+    """From now on, run the work that CUDA graphs capture (scoring, observing, resets of finished worlds)
+    under a recorder of the ops a capture cannot hold, counting warm-up calls as the graphs do: a CPU
+    check, for tests, of what only a GPU run would show. Its `report()` lists each op and its source line."""
+    hazards = CaptureHazards()
+    self._score_graph.record_hazards(hazards)
+    self._observe_graph.record_hazards(hazards)
+    # One reset graph per number of worlds reset, captured on the second reset of that many.
+    self._reset_idx = watched(self._reset_idx, hazards, warmup=1, key=lambda env_ids, **_: env_ids.numel())
+    return hazards
 
   @property
   def sim_faults(self) -> dict[str, int]:

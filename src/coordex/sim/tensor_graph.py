@@ -53,6 +53,13 @@ class TensorGraph:
     self._outputs: Any = None
     self._failed = False
 
+  def record_hazards(self, hazards: Any) -> None:
+    """Run fn under `hazards` (a `capture_check.CaptureHazards`) on the calls this graph would capture
+    and replay, after its eager warm-up ones: the CPU check of what a capture on CUDA would trip on."""
+    from coordex.sim.capture_check import watched
+
+    self._fn = watched(self._fn, hazards, warmup=self._warmup)
+
   @property
   def captured(self) -> bool:
     return self._graph is not None
