@@ -86,6 +86,18 @@ def test_ema_blends_new_targets_with_the_last_except_after_a_reset(prior_dir):
   torch.testing.assert_close(term.target[0], (offset + term.action_scale * prior(obs))[0])
 
 
+def test_a_reset_world_reads_a_zero_last_action_as_in_distillation(prior_dir):
+  env = _env(prior_dir)
+  zero = torch.zeros(env.num_envs, env.action_manager.action_dim)
+  for _ in range(3):
+    env.step(zero)
+  term = env.action_manager.terms["joint_pos"]
+  assert term.decoded.abs().sum() > 0
+  env._reset_idx(torch.tensor([1]))
+  torch.testing.assert_close(decoded_action(env, "joint_pos")[1], torch.zeros(term.decoded.shape[1]))
+  assert decoded_action(env, "joint_pos")[0].abs().sum() > 0  # the other world keeps its own
+
+
 def test_frozen_prior_weights_do_not_move_in_a_ppo_update(prior_dir):
   env = _env(prior_dir)
   term = env.action_manager.terms["joint_pos"]

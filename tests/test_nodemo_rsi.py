@@ -37,7 +37,11 @@ def test_a_new_stage_is_ramped_from_five_percent_then_weighted_by_difficulty_and
   torch.testing.assert_close(p, torch.tensor([0.95, 0.05, 0.0]))
   p = _p([0.9, 0.2, 0.5], [0, 200, 0], [True, True, False], attempts=(0, 1000, 0))
   w0, w1 = 0.1 * torch.log1p(torch.tensor(512.0)), 0.8 * torch.log1p(torch.tensor(200.0))
-  torch.testing.assert_close(p, torch.stack([w0, w1, torch.tensor(0.0)]) / (w0 + w1))
+  full = torch.stack([w0, w1, torch.tensor(0.0)]) / (w0 + w1)
+  torch.testing.assert_close(p, full)
+  # Half way through the ramp, half way from 5% to the full share (not capped at 0.05 + 0.95 / 2).
+  p = _p([0.9, 0.2, 0.5], [0, 200, 0], [True, True, False], attempts=(0, 500, 0))
+  assert float(p[1]) == pytest.approx(0.05 + 0.5 * (float(full[1]) - 0.05)) and float(p.sum()) == pytest.approx(1.0)
 
 
 def test_consolidation_and_fixed_shares():

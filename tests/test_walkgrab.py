@@ -22,7 +22,7 @@ from coordex.train.runner import train
 from coordex_tasks.demos.common import finger_pose
 from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_POWER_GRASP
 from coordex_tasks.loco_manipulation import ACTOR_GROUPS
-from coordex_tasks.walkgrab.walkgrab_env_cfg import HAND
+from coordex_tasks.walkgrab.walkgrab_env_cfg import HAND, SUCCESS_X
 
 CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "walkgrab_s0_000.npz"
 
@@ -43,9 +43,9 @@ def env(tiny_priors) -> ManagerBasedRlEnv:
   return env
 
 
-def _write_frames(env, clip, frames: list[int]) -> None:
-  """World i holds the recorded robot and bottle at frames[i], the fingers commanded closed; the
-  stateful terms start a new episode."""
+def _write_frames(env, clip, frames: list[int], ahead: tuple[float, ...] = ()) -> None:
+  """World i holds the recorded robot and bottle at frames[i], moved ahead[i] m further along x (carried
+  on), the fingers commanded closed; the stateful terms start a new episode."""
   everyone = torch.arange(env.num_envs)
   env.termination_manager.reset(everyone)
   env.reward_manager.reset(everyone)
@@ -53,10 +53,11 @@ def _write_frames(env, clip, frames: list[int]) -> None:
   robot, bottle = env.scene["robot"], env.scene["bottle"]
   for w, k in enumerate(frames):
     a, b = robot.root_qpos_adr, bottle.root_qpos_adr
-    env.sim.qpos[w, a : a + 3] = torch.as_tensor(clip.robot.root.pos[k])
+    shift = torch.tensor([ahead[w] if w < len(ahead) else 0.0, 0.0, 0.0])
+    env.sim.qpos[w, a : a + 3] = torch.as_tensor(clip.robot.root.pos[k]) + shift
     env.sim.qpos[w, a + 3 : a + 7] = torch.as_tensor(clip.robot.root.quat[k])
     env.sim.qpos[w, robot.joint_qpos_adr] = torch.as_tensor(clip.robot.joint_pos[k])
-    env.sim.qpos[w, b : b + 3] = torch.as_tensor(clip.objects["bottle"].root.pos[k])
+    env.sim.qpos[w, b : b + 3] = torch.as_tensor(clip.objects["bottle"].root.pos[k]) + shift
     env.sim.qpos[w, b + 3 : b + 7] = torch.as_tensor(clip.objects["bottle"].root.quat[k])
   env.sim.qvel.zero_()
   fingers = robot.joint_actuators([robot.joint_names.index(j) for j in WUJI_JOINT_NAMES])
@@ -90,8 +91,10 @@ def test_the_observation_is_the_papers_618_and_the_critic_sees_it_without_noise(
 
 def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not(env):
   clip = load_clip(CLIP)
-  success = clip.meta["success_frame"]
-  _write_frames(env, clip, [0, success])
+  success = clip.meta["success_frame"]  # the demonstration's own success: root x > 2 m, bottle lifted
+  # Carried on to 0.1 m past the task's line (0.5 m past the bottle's spot).
+  ahead = SUCCESS_X + 0.1 - float(clip.robot.root.pos[success, 0])
+  _write_frames(env, clip, [0, success], ahead=(0.0, ahead))
   ended, rewards = _score(env)
   assert set(ended) == {"time_out", "fall", "dropped", "passed_without_grasp"}  # success does not end it
   assert not ended["fall"].any() and not ended["dropped"].any() and not ended["passed_without_grasp"].any()
@@ -116,6 +119,26 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   assert float(rewards["success"][1]) == 0.0 and lifted > 0.0
   assert float(rewards["bottle_lift"][1]) == 0.0 and float(rewards["hold_bottle"][1]) == 0.0
   assert float(rewards["hand_bottle_distance"][1]) < 0.5 * 50.0 * env.step_dt  # the grasp half is gone
+
+
+def test_the_held_bottle_counts_as_carried_forward_only_as_fast_as_the_robot_walks(env):
+  clip = load_clip(CLIP)
+  _write_frames(env, clip, [clip.meta["success_frame"]] * 2)
+  robot, bottle = env.scene["robot"].root_dof_adr, env.scene["bottle"].root_dof_adr
+  env.sim.qvel[:, bottle] = 0.5  # the bottle moving forward in the hand in both worlds
+  env.sim.qvel[:, robot] = torch.tensor([0.0, 0.3])  # world 0 stands (a swing), world 1 walks
+  env.state_cache.clear()
+  _, rewards = _score(env)
+  torch.testing.assert_close(rewards["forward_progress"], torch.tensor([0.0, 0.3 * 100.0 * env.step_dt]))
+  # The carry-forward distance counts from where the bottle was first lifted in the grasp.
+  env.metrics_manager.compute()
+  b = env.scene["bottle"].root_qpos_adr
+  env.sim.qpos[:, b] += 0.2
+  env.sim.qpos[:, env.scene["robot"].root_qpos_adr] += 0.2
+  env.sim.forward()
+  env.state_cache.clear()
+  env.metrics_manager.compute()
+  torch.testing.assert_close(env.metrics_manager.sums["carried_forward"], torch.full((2,), 0.2), atol=1e-4, rtol=0)
 
 
 def test_dropping_a_bottle_that_was_lifted_costs_five_times_more(env):

@@ -262,10 +262,32 @@ class SustainedGrasp:
     self._seconds.index_fill_(0, env_ids, 0.0)
 
 
-def object_forward_progress(env: Any, hand: HandObjectCfg, speed: float = 1.0, min_lift: float = 0.01) -> torch.Tensor:
-  """clip(v_x of the object / speed, 0, 1) while it is grasped and lifted (world +x: the walking direction)."""
+def object_forward_progress(env: Any, hand: HandObjectCfg, speed: float = 1.0, min_lift: float = 0.01,
+                            capped_by_robot: bool = True) -> torch.Tensor:
+  """clip(v_x of the object / speed, 0, 1) while it is grasped and lifted (world +x: the walking direction).
+
+  With `capped_by_robot`, the object's v_x counts only up to the robot root's: carried forward by walking,
+  not by swinging the arm (the clip at 0 would pay the forward half of every swing while standing)."""
   v_x = state.root_lin_vel_w(env, hand.object)[:, 0]
+  if capped_by_robot:
+    v_x = torch.minimum(v_x, state.root_lin_vel_w(env, hand.entity)[:, 0])
   return (v_x / speed).clamp(0.0, 1.0) * lifted_grasp(env, hand, min_lift).float()
+
+
+class CarriedForward:
+  """How far the object has moved along +x since it was first lifted in the grasp this episode [m]
+  (reduce="max": tab:task_success's carry-forward distance). Params: hand, min_lift."""
+
+  def __init__(self, env: Any, cfg: Any):
+    self._start = torch.full((env.num_envs,), float("nan"), device=env.device)
+
+  def __call__(self, env: Any, hand: HandObjectCfg, min_lift: float = 0.01) -> torch.Tensor:
+    x = state.root_pos_w(env, hand.object)[:, 0]
+    self._start.copy_(torch.where(torch.isnan(self._start) & lifted_grasp(env, hand, min_lift), x, self._start))
+    return torch.nan_to_num(x - self._start, nan=0.0)
+
+  def reset(self, env_ids: torch.Tensor) -> None:
+    self._start.index_fill_(0, env_ids, float("nan"))
 
 
 class DropPenalty:

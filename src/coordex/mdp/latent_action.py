@@ -99,6 +99,9 @@ class LatentPriorAction(ActionTerm):
   def reset(self, env_ids: torch.Tensor) -> None:
     self._check_layout()
     self.raw_action.index_fill_(0, env_ids, 0.0)
+    # The decoded actions are what the prior's input reads back as its last action: zero at a reset, as
+    # in the distillation, where the action manager's reset zeroes it (not the last episode's output).
+    self.decoded.index_fill_(0, env_ids, 0.0)
     self._fresh.index_fill_(0, env_ids, True)
 
 

@@ -17,7 +17,7 @@ snapshot there exactly, or leaves the default reset for stage 0.
   SR = (s + w p0) / (a + w), a Beta-style prior of weight w = 4 at p0 = 0.5.
 - **Unlocking.** Stage k >= 1 unlocks (for good) once stage k - 1 is unlocked with SR above
   `unlock_success` and buffer k holds `min_snapshots`. A newly unlocked stage's share is capped,
-  the cap rising from `ramp_initial_share` to 1 over its first `ramp_attempts` attempts.
+  the cap rising from `ramp_initial_share` to the stage's full share over its first `ramp_attempts` attempts.
 - **Shares.** Adaptive: weight max(1 - SR_k, floor)^power x log(1 + occupancy_k) over unlocked
   stages (stage 0's occupancy counts as a full buffer). Consolidation (all unlocked stages at SR >=
   0.80, until one falls below 0.75) gives stage 0 a share of 0.85. Non-adaptive: stage 0 0.3, the
@@ -87,7 +87,9 @@ def stage_probabilities(cfg: StageCommandCfg, sr: torch.Tensor, fill: torch.Tens
     rest = torch.where(later, fixed, torch.zeros_like(fixed))
     p = (1.0 - cfg.fixed_stage0_share) * rest / rest.sum().clamp(min=1e-12)
     p[0] = torch.where(later.any(), cfg.fixed_stage0_share, 1.0)
-  ramp = cfg.ramp_initial_share + (1.0 - cfg.ramp_initial_share) * torch.clamp(attempts / cfg.ramp_attempts, max=1.0)
+  # A stage's share rises from the initial share to its full share p over its first ramp_attempts attempts.
+  progress = torch.clamp(attempts / cfg.ramp_attempts, max=1.0)
+  ramp = cfg.ramp_initial_share + (p - cfg.ramp_initial_share).clamp(min=0.0) * progress
   capped = torch.minimum(p, ramp)
   capped[0] = p[0]
   capped[0] = capped[0] + (p - capped).sum()
@@ -298,8 +300,8 @@ class StageCommandCfg(CommandTermCfg):
       raise ValueError(f"min_dwell_steps {self.min_dwell_steps} needs one entry per stage ({self.num_stages})")
     if len(self.stage_weights) != self.num_stages or min(self.stage_weights) <= 0:
       raise ValueError(f"stage_weights {self.stage_weights} needs one positive weight per stage ({self.num_stages})")
-    if len(self.fixed_weights) != self.num_stages - 1:
-      raise ValueError(f"fixed_weights {self.fixed_weights} needs one weight per stage after stage 0")
+    if len(self.fixed_weights) != self.num_stages - 1 or min(self.fixed_weights, default=1.0) <= 0:
+      raise ValueError(f"fixed_weights {self.fixed_weights} needs one positive weight per stage after stage 0")
 
 
 def reset_to_stage_snapshot(env: Any, env_ids: torch.Tensor, command: str = "stage") -> None:

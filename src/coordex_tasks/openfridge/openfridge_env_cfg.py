@@ -22,7 +22,7 @@ silent, the choices are:
   the whole episode; door held open pays clip(its seconds / 1 s, 0, 1);
 - door open progress and closing use the hinge speed in rad/s, as printed (0.02 rad/s saturates them);
 - hand far from handle: the palm more than 0.6 m from the handle point, which ends the episode
-  (at the start it is about 0.4 m);
+  (at the start it is about 0.3 m);
 - fall: pelvis tilted past 1 rad or below 0.45 m;
 - success does not end the episode: its bonus is paid on every step the condition holds (as in WalkGrab:
   a one-off 1000 x dt would be worth less than holding the door on).

@@ -28,13 +28,14 @@ def root_y_below_zero(env: Any, limit: float = 0.5, entity: str = "robot") -> to
   return (-state.root_pos_w(env, entity)[:, 1]).clamp(0.0, limit)
 
 
-def walkgrab_success(env: Any, hand: HandObjectCfg, x: float = 2.0, min_lift: float = 0.02) -> torch.Tensor:
-  """(N,) bool, paper tab:task_success: root x > x, the bottle lifted more than min_lift, and grasped."""
+def walkgrab_success(env: Any, hand: HandObjectCfg, x: float, min_lift: float = 0.02) -> torch.Tensor:
+  """(N,) bool, paper tab:task_success: root x > x (the success line), the bottle lifted more than min_lift,
+  and grasped."""
   past = state.root_pos_w(env, hand.entity)[:, 0] > x
   return past & hand_object.lifted_grasp(env, hand, min_lift)
 
 
-def success_reward(env: Any, hand: HandObjectCfg, x: float = 2.0, min_lift: float = 0.02) -> torch.Tensor:
+def success_reward(env: Any, hand: HandObjectCfg, x: float, min_lift: float = 0.02) -> torch.Tensor:
   """1 on every step the success condition holds (the episode goes on: carrying on is rewarded)."""
   return walkgrab_success(env, hand, x, min_lift).float()
 

@@ -1,5 +1,6 @@
-"""WalkGrab: grasp and lift the bottle from the side table while walking on, then carry it past x = 2 m
-(paper §4, App. B; tab:rew-walkgrab, tab:obs-all, tab:hp-shared, tab:task_success).
+"""WalkGrab: grasp and lift the bottle from the side table while walking on, then carry it 0.5 m past the
+bottle's spot, to root x > 2.5 m (paper §4, App. B; tab:rew-walkgrab, tab:obs-all, tab:hp-shared,
+tab:task_success).
 
 The policy acts in the latent spaces of the two frozen priors through the coordinated residual actor:
 28 actions, a 16-d body residual (`actions.body`, its prior decodes the 29 body joints) then a 12-d hand
@@ -15,6 +16,11 @@ Observation (618, actor and critic alike; noise on the actor's groups only), in 
     hand_object      fingertip forces on the bottle 15, bottle pose in the palm frame 9      24
     objects          bottle pose 9, table pose 9, in the base frame                          18
     body_prior_mean  16,   hand_prior_mean  12
+
+tab:obs-all lists the same terms with the bottle's palm-frame pose after the two base-frame poses; here
+it sits with the fingertip forces, since the coordinated actor's hand head reads that group whole. The
+critic's prior means are the actor's, computed once per step from the actor's (noisy) prior inputs,
+so those 28 of its inputs carry the actor's noise.
 
 Poses are a position and the first two rotation-matrix columns. The priors read `body_prior` and
 `hand_prior`, whose last-action terms are the decoded actions, as in distillation.
@@ -34,8 +40,15 @@ Where the paper is cut off or silent, the choices are:
   bottle without a grasp this episode. Fall, drop and passed-without-grasp end the episode;
 - success does not end it: its bonus is paid on every step the condition holds. Rewards are x dt, so
   a one-off bonus (500 / 60) would be worth less than carrying on holding the bottle, and a policy
-  would learn to stop short of x = 2 m. The evaluation's success (metric `success`) is the paper's: the
-  condition held at some step and the robot never fell.
+  would learn to stop short of the line. The evaluation's success (metric `success`) is the paper's: the
+  condition held at some step and the robot never fell;
+- the success line and the forward target: the paper's "root forward displacement > 2.0 m" and
+  exp(-[(x - 2)^2 + y^2]) leave the layout open. Its velocity profile ends 0.5 m past the bottle, so
+  here both sit 0.5 m past the bottle's spot (x = 2.5 m; the robot starts 2.7-3.0 m before the bottle).
+  At the bottle itself they would pay the policy to stop where it grasps, the opposite of the task;
+- forward progress: the bottle's v_x counts only up to the robot's own (`capped_by_robot`), so that
+  swinging the held bottle back and forth while standing earns nothing; the paper's term reads the
+  bottle alone.
 Placement: the table is fixed; the robot's start (x in [-1.0, -0.7] m, y +-5 cm, yaw +-0.05 rad) and the
 bottle's spot on the table (x +-8 cm, y -3..0 cm, any yaw) are drawn per episode, as in the demonstrations.
 
@@ -94,7 +107,7 @@ from coordex_tasks.loco_manipulation import (
   table_contact_sensors,
   with_hand_object,
 )
-from coordex_tasks.scenes import walkgrab_scene
+from coordex_tasks.scenes import WalkGrabLayout, walkgrab_scene
 from coordex_tasks.walkgrab import mdp as walkgrab
 
 
@@ -118,7 +131,9 @@ _HAND = {"hand": HAND}
 THUMB_JOINTS = WUJI.thumb_joints
 OTHER_FINGER_JOINTS = WUJI.other_finger_joints
 THUMB_GRASP_POSE = thumb_grasp_pose(WUJI)
-SUCCESS_X = 2.0
+SUCCESS_PAST_BOTTLE = 0.5
+"""The success line and the forward target, this far past the bottle's spot along x [m]."""
+SUCCESS_X = WalkGrabLayout().bottle_xy[0] + SUCCESS_PAST_BOTTLE
 SUCCESS_LIFT = 0.02
 
 
@@ -274,6 +289,8 @@ class WalkGrabMetrics:
   tip_contact: MetricTermCfg = term(MetricTermCfg, func=ho.fingertip_contact, params=_HAND)
   max_lift: MetricTermCfg = term(MetricTermCfg, func=ho.lift, reduce="max", params=_HAND)
   max_root_x: MetricTermCfg = term(MetricTermCfg, func=walkgrab.root_x, reduce="max")
+  carried_forward: MetricTermCfg = term(MetricTermCfg, func=ho.CarriedForward, reduce="max", params=_HAND)
+  """How far the bottle went along x after it was first lifted in the grasp [m]."""
 
 
 @dataclass
