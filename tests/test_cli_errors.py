@@ -135,6 +135,7 @@ CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "
   ("train", ["task=Cartpole", "agent.algorithm.schedule=adaptve"], ["agent.algorithm.schedule='adaptve'", "adaptive, fixed"]),
   ("train", ["task=Cartpole", "agent.algorithm.gamma=1.5"], ["agent.algorithm.gamma=1.5", "[0, 1]"]),
   ("train", ["task=Cartpole", "agent.max_iterations=0"], ["agent.max_iterations=0", "at least 1"]),
+  ("train", ["task=WalkGrab", "agent.actor.trunk_dims=[256]"], ["agent.actor.trunk_dims=(256,)", "at least two widths"]),
   ("train", ["task=BodyPrior", "agent.algorithm.kl_anneal_updates=[20,10]"], ["kl_anneal_updates=(20, 10)", "start <= end"]),
   ("train", ["task=BodyPrior", "agent.student.latent_dim=0"], ["agent.student.latent_dim=0", "at least 1"]),
   ("train", ["task=BodyPrior", f"init={POLICIES / 'body_tracking_walkgrab'}"], ["init= starts a PPO run", "agent.teacher"]),

@@ -59,8 +59,14 @@ class CoordinatedActor(MLPModel):
   ) -> None:
     if not 0 < body_dim < output_dim:
       raise ValueError(f"body_dim={body_dim} must leave the hand part of the {output_dim} actions non-empty")
+    if len(trunk_dims) < 2:
+      raise ValueError(f"trunk_dims={list(trunk_dims)}: give at least two widths (hidden layers, then the trunk's output)")
     super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims=(1,), activation=activation,
                      obs_normalization=obs_normalization, distribution_cfg=distribution_cfg)
+    if self.distribution is not None and self.distribution.input_dim != output_dim:
+      # The heads output one value per action: a distribution that reads more (a std per action too) does not fit.
+      raise ValueError(f"the coordinated actor outputs the {output_dim} action means; distribution "
+                       f"{type(self.distribution).__name__} reads {self.distribution.input_dim}")
     groups = list(self.obs_groups)
     missing = [g for g in (*body_groups, *hand_groups) if g not in groups]
     if missing:

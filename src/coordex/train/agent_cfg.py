@@ -78,6 +78,8 @@ def _check_model(key: str, cfg: Any) -> None:
   for name in ("hidden_dims", "trunk_dims", "head_dims"):
     if hasattr(cfg, name):
       _check_widths(f"{key}.{name}", getattr(cfg, name))
+  if hasattr(cfg, "trunk_dims"):  # hidden layers, then the trunk's output that both heads read
+    _require(len(cfg.trunk_dims) >= 2, f"{key}.trunk_dims", cfg.trunk_dims, "give at least two widths, e.g. [512,256]")
   _check_activation(f"{key}.activation", cfg.activation)
   for name in ("body_dim", "latent_dim"):
     if hasattr(cfg, name):
