@@ -59,3 +59,19 @@ def test_a_shipped_run_has_its_compact_checkpoint_and_a_matching_onnx(tmp_path):
 
   _ship("--no-onnx", run, dest)  # shipping again without an export leaves no export of an older checkpoint
   assert not (dest / "policy.onnx").exists() and (dest / "model_1.pt").is_file()
+
+
+def test_an_actor_only_run_plays_and_starts_a_new_run_with_a_fresh_critic(tmp_path, capsys):
+  """A finished stage shipped without its critic (--actor-only): what distillation, evaluation and export
+  read is there, and init= from it loads the actor and says the critic starts fresh."""
+  logs = tmp_path / "logs"
+  tiny = ["scene.num_envs=4", "agent.num_steps_per_env=4", "device=cpu", "onnx=false"]
+  train_cli.main(["task=Cartpole", f"log_root={logs}", "agent.max_iterations=1", *tiny])
+  (run,) = logs.glob("*/*")
+  dest = tmp_path / "shipped"
+  _ship("--actor-only", "--no-onnx", run, dest)
+  saved = torch.load(dest / "model_0.pt", weights_only=False)
+  assert "actor_state_dict" in saved and "critic_state_dict" not in saved
+  capsys.readouterr()
+  train_cli.main(["task=Cartpole", f"log_root={tmp_path / 'again'}", f"init={dest}", "agent.max_iterations=1", *tiny])
+  assert "initialized actor (the checkpoint holds no critic: it starts fresh)" in capsys.readouterr().out

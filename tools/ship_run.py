@@ -8,7 +8,8 @@ config.json, and learning_curve.csv (every Nth iteration of train.log). Any olde
 removed, so the folder holds one checkpoint. Continue training from it with
 `coordex-train task=<task> init=<destination>`; play and evaluate it like any run. A distillation
 run's prior folder is copied as <destination>/prior, its weight matrices int8 too; --prior-only
-leaves the distillation checkpoint out (the prior is what later tasks load).
+leaves the distillation checkpoint out (the prior is what later tasks load). --actor-only leaves the critic
+out of a finished stage, whose users read only its policy.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ def main() -> None:
   parser.add_argument("--every", type=int, default=10, help="keep every Nth iteration of the learning curve")
   parser.add_argument("--prior-only", action="store_true", help="a distillation run: ship its prior, no checkpoint")
   parser.add_argument("--no-onnx", action="store_true", help="do not export policy.onnx beside the checkpoint")
+  parser.add_argument("--actor-only", action="store_true",
+                      help="leave the critic out (a finished stage; init= from it starts a fresh critic)")
   args = parser.parse_args()
   if not (args.run / RUN_FILE).is_file():
     raise SystemExit(f"error: {args.run} has no {RUN_FILE}: give a coordex-train run folder")
@@ -49,7 +52,7 @@ def main() -> None:
     raise SystemExit(f"error: {args.out} is a file; give the folder to ship into")
   args.out.mkdir(parents=True, exist_ok=True)
   try:  # written (atomically) before any older checkpoint goes, so a bad one leaves the folder as it was
-    out = None if args.prior_only else save_compact(checkpoint, args.out / checkpoint.name)
+    out = None if args.prior_only else save_compact(checkpoint, args.out / checkpoint.name, actor_only=args.actor_only)
   except CheckpointError as err:
     raise SystemExit(f"error: {err}") from None
   for old in args.out.glob("model_*.pt"):

@@ -85,10 +85,15 @@ def _to(value: Any, device: torch.device) -> Any:
   return value
 
 
-def save_compact(checkpoint: str | Path, out: str | Path, only: tuple[str, ...] | None = None) -> Path:
-  """Write the compact form of `checkpoint` to `out` (atomically); `only` as in `compact`."""
+def save_compact(checkpoint: str | Path, out: str | Path, only: tuple[str, ...] | None = None,
+                 actor_only: bool = False) -> Path:
+  """Write the compact form of `checkpoint` to `out` (atomically); `only` as in `compact`. With
+  `actor_only`, the critic is left out: a finished stage whose users read only its policy (distillation,
+  evaluation, export); `init=` from it starts a fresh critic."""
   out = Path(out)
   saved = read_checkpoint(checkpoint)
+  if actor_only:
+    saved.pop("critic_state_dict", None)
   out.parent.mkdir(parents=True, exist_ok=True)
   tmp = out.with_name(out.name + ".tmp")
   torch.save(compact(saved, only), tmp)

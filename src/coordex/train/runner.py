@@ -170,11 +170,13 @@ def _init_weights(runner: CoordexRunner, init: Path) -> None:
   checkpoint = latest_checkpoint(init)
   info = read_run_info(checkpoint)
   saved = read_checkpoint(checkpoint, runner.device)
+  critic = "critic_state_dict" in saved  # a finished stage may ship its actor alone
   try:
-    runner.alg.load(saved, load_cfg={"actor": True, "critic": True}, strict=True)
+    runner.alg.load(saved, load_cfg={"actor": True, "critic": critic}, strict=True)
   except (KeyError, RuntimeError) as err:
     raise IncompatibleInit(f"init={init}: {checkpoint} does not fit this run's actor and critic ({err})") from None
-  print(f"initialized actor and critic from {checkpoint} ({info['task']}); optimizer and iterations start fresh")
+  loaded = "actor and critic" if critic else "actor (the checkpoint holds no critic: it starts fresh)"
+  print(f"initialized {loaded} from {checkpoint} ({info['task']}); optimizer and iterations start fresh")
 
 
 def _load_teacher(runner: CoordexRunner, agent: DistillationRunnerCfg, obs_dims: dict[str, int], action_dim: int) -> None:
