@@ -121,6 +121,18 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   assert float(rewards["hand_bottle_distance"][1]) < 0.5 * 50.0 * env.step_dt  # the grasp half is gone
 
 
+def test_holding_the_bottle_at_its_spot_is_not_yet_success(env):
+  """The success line is 0.5 m past the bottle's spot: a robot that grasps and stops there has not succeeded."""
+  clip = load_clip(CLIP)
+  k = clip.meta["success_frame"]
+  x = float(clip.robot.root.pos[k, 0])
+  _write_frames(env, clip, [k, k], ahead=(2.1 - x, SUCCESS_X + 0.1 - x))  # at the bottle, then past the line
+  _, rewards = _score(env)
+  assert float(rewards["hold_bottle"][0]) > 0.0 and float(rewards["hold_bottle"][1]) > 0.0
+  assert float(rewards["success"][0]) == 0.0 and float(rewards["success"][1]) > 0.0
+  assert float(rewards["forward_target"][1]) > float(rewards["forward_target"][0])
+
+
 def test_the_held_bottle_counts_as_carried_forward_only_as_fast_as_the_robot_walks(env):
   clip = load_clip(CLIP)
   _write_frames(env, clip, [clip.meta["success_frame"]] * 2)
