@@ -132,13 +132,16 @@ def _save_for_resume(runner: CoordexRunner, run_dir: Path, ranks, reason: str) -
     print(f"{reason}: saved {path}; continue with resume={run_dir}", flush=True)
 
 
-def _check_init_sizes(init: Path, obs_dims: dict[str, int], action_dim: int) -> None:
-  info = read_run_info(latest_checkpoint(init))
+def _checked_init(init: Path, obs_dims: dict[str, int], action_dim: int) -> tuple[Path, dict]:
+  """The checkpoint init= names and its run info, refused unless its sizes are this env's."""
+  checkpoint = latest_checkpoint(init)
+  info = read_run_info(checkpoint)
   if info["action_dim"] != action_dim or info["obs_dims"] != obs_dims:
     raise IncompatibleInit(
       f"init={init}: its sizes (obs {info['obs_dims']}, actions {info['action_dim']}) differ from this env's "
       f"(obs {obs_dims}, actions {action_dim}); initialize from a run with the same observation and action sizes"
     )
+  return checkpoint, info
 
 
 @contextlib.contextmanager
@@ -166,9 +169,7 @@ def _removed_if_setup_fails(run_dir: Path | None):
     raise
 
 
-def _init_weights(runner: CoordexRunner, init: Path) -> None:
-  checkpoint = latest_checkpoint(init)
-  info = read_run_info(checkpoint)
+def _init_weights(runner: CoordexRunner, init: Path, checkpoint: Path, info: dict) -> None:
   saved = read_checkpoint(checkpoint, runner.device)
   critic = "critic_state_dict" in saved  # a finished stage may ship its actor alone
   try:
@@ -242,14 +243,14 @@ def train(
   vec_env = RslRlVecEnv(env)
   obs_dims = env.observation_manager.group_dims
   checkpoint = None
+  # init='s sizes are checked before any file is written
+  init_from = _checked_init(init, obs_dims, vec_env.num_actions) if init is not None else None
   if resume is not None:
     checkpoint = latest_checkpoint(resume)
     check_compatible(read_run_info(checkpoint), obs_dims, vec_env.num_actions, cfg.task_name)
     run_dir = checkpoint.parent
   else:
     run_dir = make_run_dir(cfg, log_root)
-    if init is not None:  # sizes before any file is written
-      _check_init_sizes(init, obs_dims, vec_env.num_actions)
   ranks = rank_info()
   with _removed_if_setup_fails(run_dir if checkpoint is None and ranks.is_main else None):
     if ranks.is_main:  # under torchrun only rank 0 writes; the others train silently
@@ -264,8 +265,8 @@ def train(
       # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
       runner.current_learning_iteration += 1
       print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
-    if init is not None:
-      _init_weights(runner, init)
+    if init_from is not None:
+      _init_weights(runner, init, *init_from)
     if distilling and checkpoint is None:  # a resumed distillation run has its teacher in the checkpoint
       _load_teacher(runner, cfg.agent, obs_dims, vec_env.num_actions)
   first_it = runner.current_learning_iteration
