@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from coordex.cli.args import build_task_cfg, load_run
@@ -108,12 +109,15 @@ def test_shipped_body_teacher_tracks_the_walkgrab_clips():
   _assert_onnx_acts_like_the_checkpoint("body_tracking_walkgrab", policy, obs)
 
 
-def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path):
+@pytest.mark.parametrize("folder, hand", [("hand_tracking_wuji", "WUJI"), ("hand_tracking_dex3", "DEX3")])
+def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, folder, hand):
+  from coordex_tasks.robots import hands
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
   demo = sorted((POLICIES.parent / "demos" / "walkgrab").glob("*.npz"))[0]
-  build_hand_library(demo, tmp_path, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
-  checkpoint, info = load_run("checkpoint", str(POLICIES / "hand_tracking_wuji"))
+  build_hand_library(demo, tmp_path, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0),
+                     hand=getattr(hands, hand))
+  checkpoint, info = load_run("checkpoint", str(POLICIES / folder))
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4",
                                                           f"commands.motion.motions={tmp_path}"])
   env = ManagerBasedRlEnv(cfg)
@@ -130,4 +134,4 @@ def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path):
   assert failures == 0
   # The last steps' running means over each world's episode so far: a few millimetres when trained.
   assert float(torch.stack(tips[-30:]).mean()) < 15.0, tips[-1]
-  _assert_onnx_acts_like_the_checkpoint("hand_tracking_wuji", policy, obs)
+  _assert_onnx_acts_like_the_checkpoint(folder, policy, obs)

@@ -53,4 +53,5 @@ class HandPriorDex3Cfg(HandTrackingDex3Cfg, task="HandPriorDex3"):
   observations: HandPriorObservations = field(default_factory=HandPriorObservations)
   agent: DistillationRunnerCfg = field(
     default_factory=lambda: hand_prior_agent("policies/hand_tracking_dex3", "hand_prior_dex3"))
-  """No Dex3-1 teacher is shipped: give a HandTrackingDex3 run (agent.teacher=logs/hand_tracking_dex3/<run>)."""
+  """From the shipped Dex3-1 teacher (assets/policies/hand_tracking_dex3); any HandTrackingDex3 run can stand in
+  (agent.teacher=logs/hand_tracking_dex3/<run>)."""
