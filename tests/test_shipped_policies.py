@@ -19,6 +19,7 @@ from coordex.envs import ManagerBasedRlEnv
 from coordex.mdp import state
 from coordex.train.export import read_metadata, run_onnx
 from coordex.train.play import load_policy
+from coordex_tasks.robots.hands import DEX3, WUJI
 
 POLICIES = Path(__file__).resolve().parents[1] / "assets" / "policies"
 
@@ -109,14 +110,14 @@ def test_shipped_body_teacher_tracks_the_walkgrab_clips():
   _assert_onnx_acts_like_the_checkpoint("body_tracking_walkgrab", policy, obs)
 
 
-@pytest.mark.parametrize("folder, hand", [("hand_tracking_wuji", "WUJI"), ("hand_tracking_dex3", "DEX3")])
+@pytest.mark.parametrize("folder, hand", [("hand_tracking_wuji", WUJI), ("hand_tracking_dex3", DEX3)],
+                         ids=["wuji", "dex3"])
 def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, folder, hand):
-  from coordex_tasks.robots import hands
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
   demo = sorted((POLICIES.parent / "demos" / "walkgrab").glob("*.npz"))[0]
   build_hand_library(demo, tmp_path, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0),
-                     hand=getattr(hands, hand))
+                     hand=hand)
   checkpoint, info = load_run("checkpoint", str(POLICIES / folder))
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4",
                                                           f"commands.motion.motions={tmp_path}"])
