@@ -275,13 +275,20 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
                                atol=1e-5)
 
 
-def test_the_shipped_priors_drive_walkgrab_as_configured():
-  """WalkGrab's defaults load from a fresh checkout: the shipped priors fit its observation groups."""
-  env = ManagerBasedRlEnv(apply_overrides(make_task_cfg("WalkGrab"), ["scene.num_envs=2", "device=cpu"]))
+@pytest.mark.parametrize(("task", "hand_teacher", "hand_joints"), [
+  ("WalkGrab", "policies/hand_tracking_wuji", 20), ("WalkGrabDex3", "policies/hand_tracking_dex3", 7)])
+def test_the_shipped_priors_drive_walkgrab_as_configured(task, hand_teacher, hand_joints):
+  """The task's defaults load from a fresh checkout: the shipped priors fit its observation groups."""
+  env = ManagerBasedRlEnv(apply_overrides(make_task_cfg(task), ["scene.num_envs=2", "device=cpu"]))
   obs, _ = env.reset()
   for _ in range(3):
     obs, *_ = env.step(torch.zeros(2, 28))
   assert all(torch.isfinite(v).all() for v in obs.values())
   body, hand = env.action_manager.terms["body"].prior.spec, env.action_manager.terms["hand"].prior.spec
   assert body.source["teacher"] == "policies/body_tracking_walkgrab" and len(body.joint_names) == 29
-  assert hand.source["teacher"] == "policies/hand_tracking_wuji" and len(hand.joint_names) == 20
+  assert hand.source["teacher"] == hand_teacher and len(hand.joint_names) == hand_joints
+  dims = env.observation_manager.term_dims["hand_prior"]
+  assert list(dims.items()) == [tuple(t) for t in hand.input_layout]
+  low, high = env.scene["robot"].joint_limits[env.action_manager.terms["hand"].joint_index].T
+  target = env.action_manager.terms["hand"].target
+  assert torch.all(target >= low - 1e-6) and torch.all(target <= high + 1e-6)

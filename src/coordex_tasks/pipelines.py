@@ -30,7 +30,7 @@ def _tiny(*names: str) -> dict[str, tuple[str, ...]]:
 _HAND_TASKS = {"wuji": ("HandTracking", "HandPrior"), "dex3": ("HandTrackingDex3", "HandPriorDex3")}
 _SHIPPED_HAND = {
   "wuji": ("policies/hand_tracking_wuji", "priors/hand_wuji"),
-  "dex3": ("policies/hand_tracking_dex3", None),  # no Dex3-1 prior shipped yet
+  "dex3": ("policies/hand_tracking_dex3", "priors/hand_dex3"),
 }
 
 

@@ -355,8 +355,8 @@ def dex3_actions() -> WalkGrabActions:
 
 @dataclass
 class WalkGrabDex3Cfg(WalkGrabCfg, task="WalkGrabDex3"):
-  """WalkGrab on the G1 + Dex3-1. No Dex3-1 hand prior is shipped: give a HandPriorDex3 run's prior
-  (`actions.hand.prior=logs/hand_prior_dex3/<run>/prior`), or run `coordex-pipeline task=WalkGrabDex3`."""
+  """WalkGrab on the G1 + Dex3-1, over the shipped Dex3-1 hand prior (assets/priors/hand_dex3); another
+  HandPriorDex3 run's prior can stand in (`actions.hand.prior=logs/hand_prior_dex3/<run>/prior`)."""
 
   scene: SceneCfg = field(default_factory=lambda: walkgrab_task_scene(DEX3))
   actions: WalkGrabActions = field(default_factory=dex3_actions)
