@@ -132,6 +132,8 @@ def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, fol
       failures += int(env.termination_manager.terminated.sum())
       running = metrics.steps > 0
       tips.append((metrics.sums["fingertips_mm"][running] / metrics.steps[running]).mean())
+  # Zero actions (fingers held at the default pose) end 5 episodes of the Dex3-1's 90 steps here. Their
+  # fingertip mean stays near 3 mm: the keypoint-error termination ends a world before its error grows.
   assert failures == 0
   # The last steps' running means over each world's episode so far: a few millimetres when trained.
   assert float(torch.stack(tips[-30:]).mean()) < 15.0, tips[-1]
