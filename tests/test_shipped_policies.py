@@ -1,5 +1,7 @@
 """The policies shipped in assets/policies still do their job in today's framework on the cpu, and
-the ONNX file beside each computes what its checkpoint computes on the observations of that rollout.
+the ONNX file beside each walking policy computes what its checkpoint computes on the observations of
+that rollout. The tracking teachers ship no ONNX (they read the reference motion, and no robot runs
+them): theirs is exported here from the shipped checkpoint and checked the same way.
 
 A change to an observation term, an action scale, a joint order or the physics settings that the
 checkpoint was trained with shows up here as a robot that falls or stops following its command; a
@@ -17,16 +19,17 @@ import torch
 from coordex.cli.args import build_task_cfg, load_run
 from coordex.envs import ManagerBasedRlEnv
 from coordex.mdp import state
-from coordex.train.export import read_metadata, run_onnx
-from coordex.train.play import load_policy
+from coordex.train.export import export_policy_onnx, read_metadata, run_onnx
+from coordex.train.play import load_policy, load_runner
 from coordex_tasks.robots.hands import DEX3, WUJI
 
 POLICIES = Path(__file__).resolve().parents[1] / "assets" / "policies"
 
 
-def _assert_onnx_acts_like_the_checkpoint(folder: str, policy, obs) -> None:
-  """The shipped policy.onnx of `folder`, for the task in its task.json, on the groups its metadata names."""
-  path = POLICIES / folder / "policy.onnx"
+def _assert_onnx_acts_like_the_checkpoint(folder: str, policy, obs, path: Path | None = None) -> None:
+  """The ONNX file at `path` (by default the shipped policy.onnx of `folder`), for the task in the folder's
+  task.json, on the groups its metadata names."""
+  path = path or POLICIES / folder / "policy.onnx"
   meta = read_metadata(path)
   assert meta["task"] == load_run("checkpoint", str(POLICIES / folder))[1]["task"]
   flat = torch.cat([obs[g["group"]] for g in meta["observation"]], dim=-1).numpy()
@@ -97,17 +100,24 @@ def _rollout_metrics(env, vec_env, policy, steps: int) -> tuple[dict[str, float]
   return {"failures": failures, **{k: float(v.mean()) for k, v in cmd.metrics.items()}}, obs
 
 
-def test_shipped_body_teacher_tracks_the_walkgrab_clips():
+def _teacher(env, cfg, checkpoint, info):
+  """The teacher's env wrapper, inference policy and policy module (what its ONNX is exported from)."""
+  vec_env, runner = load_runner(env, cfg, checkpoint, info)
+  return vec_env, runner.get_inference_policy(device=str(env.device)), runner.alg.get_policy()
+
+
+def test_shipped_body_teacher_tracks_the_walkgrab_clips(tmp_path):
   """The body-tracking teacher (a compact int8 checkpoint) follows the shipped WalkGrab demonstrations."""
   checkpoint, info = load_run("checkpoint", str(POLICIES / "body_tracking_walkgrab"))
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4", "events.push_robot=None"])
   env = ManagerBasedRlEnv(cfg)
-  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  vec_env, policy, module = _teacher(env, cfg, checkpoint, info)
   m, obs = _rollout_metrics(env, vec_env, policy, 120)
   # On the cpu it read: body positions 2.2 cm from their targets, anchor 7 cm, no failures.
   assert m["failures"] == 0, m
   assert m["error_body_pos"] < 0.05 and m["error_anchor_pos"] < 0.15, m
-  _assert_onnx_acts_like_the_checkpoint("body_tracking_walkgrab", policy, obs)
+  onnx = export_policy_onnx(env, cfg.task_name, module, tmp_path / "policy.onnx")
+  _assert_onnx_acts_like_the_checkpoint("body_tracking_walkgrab", policy, obs, onnx)
 
 
 @pytest.mark.parametrize("folder, hand", [("hand_tracking_wuji", WUJI), ("hand_tracking_dex3", DEX3)],
@@ -116,13 +126,13 @@ def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, fol
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
   demo = sorted((POLICIES.parent / "demos" / "walkgrab").glob("*.npz"))[0]
-  build_hand_library(demo, tmp_path, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0),
-                     hand=hand)
+  library = tmp_path / "library"
+  build_hand_library(demo, library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), hand=hand)
   checkpoint, info = load_run("checkpoint", str(POLICIES / folder))
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4",
-                                                          f"commands.motion.motions={tmp_path}"])
+                                                          f"commands.motion.motions={library}"])
   env = ManagerBasedRlEnv(cfg)
-  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  vec_env, policy, module = _teacher(env, cfg, checkpoint, info)
   failures, tips = 0, []
   obs = vec_env.get_observations()
   metrics = env.metrics_manager
@@ -137,4 +147,5 @@ def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, fol
   assert failures == 0
   # The last steps' running means over each world's episode so far: a few millimetres when trained.
   assert float(torch.stack(tips[-30:]).mean()) < 15.0, tips[-1]
-  _assert_onnx_acts_like_the_checkpoint(folder, policy, obs)
+  onnx = export_policy_onnx(env, cfg.task_name, module, tmp_path / "policy.onnx")
+  _assert_onnx_acts_like_the_checkpoint(folder, policy, obs, onnx)

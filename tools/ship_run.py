@@ -9,7 +9,8 @@ removed, so the folder holds one checkpoint. Continue training from it with
 `coordex-train task=<task> init=<destination>`; play and evaluate it like any run. A distillation
 run's prior folder is copied as <destination>/prior, its weight matrices int8 too; --prior-only
 leaves the distillation checkpoint out (the prior is what later tasks load). --actor-only leaves the critic
-out of a finished stage, whose users read only its policy.
+out of a finished stage, whose users read only its policy. A tracking teacher ships with --actor-only
+--no-onnx: it is distilled, not deployed.
 """
 
 from __future__ import annotations
