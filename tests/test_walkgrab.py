@@ -284,11 +284,11 @@ def test_the_shipped_priors_drive_walkgrab_as_configured(task, hand_teacher, han
   for _ in range(3):
     obs, *_ = env.step(torch.zeros(2, 28))
   assert all(torch.isfinite(v).all() for v in obs.values())
-  body, hand = env.action_manager.terms["body"].prior.spec, env.action_manager.terms["hand"].prior.spec
+  hand_term = env.action_manager.terms["hand"]
+  body, hand = env.action_manager.terms["body"].prior.spec, hand_term.prior.spec
   assert body.source["teacher"] == "policies/body_tracking_walkgrab" and len(body.joint_names) == 29
   assert hand.source["teacher"] == hand_teacher and len(hand.joint_names) == hand_joints
   dims = env.observation_manager.term_dims["hand_prior"]
   assert list(dims.items()) == [tuple(t) for t in hand.input_layout]
-  low, high = env.scene["robot"].joint_limits[env.action_manager.terms["hand"].joint_index].T
-  target = env.action_manager.terms["hand"].target
-  assert torch.all(target >= low - 1e-6) and torch.all(target <= high + 1e-6)
+  low, high = env.scene["robot"].joint_limits[hand_term.joint_index].T
+  assert torch.all(hand_term.target >= low - 1e-6) and torch.all(hand_term.target <= high + 1e-6)
