@@ -5,6 +5,7 @@ refused by what is wrong, and the WalkGrab chain runs end to end on the CPU (pre
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -118,6 +119,13 @@ def test_bad_or_mismatched_artifacts_and_settings_are_refused_by_what_is_wrong(t
     apply_stage_settings(_cartpole(), ["teacher.scene.num_envs=2"])
   with pytest.raises(PipelineError, match=r"<stage>\.<key>=<value>"):
     apply_stage_settings(_cartpole(), ["policy=3"])
+  # init= of a training stage: a folder without a checkpoint is refused before any stage runs; none clears it.
+  with pytest.raises(PipelineError, match=r"stage 'policy': init=policies/nothing_here: no model_<iteration>\.pt"):
+    pl.check_stage_settings(apply_stage_settings(_cartpole(), ["policy.init=policies/nothing_here"]))
+  assert apply_stage_settings(_cartpole(), ["policy.init=policies/g1_velocity"]).stage("policy").init == \
+    "policies/g1_velocity"
+  cfg = PipelineCfg(stages=(TrainStage("policy", task="Cartpole", init="policies/g1_velocity"),))
+  assert apply_stage_settings(cfg, ["policy.init=none"]).stage("policy").init is None
 
 
 def test_a_stage_that_needs_an_unfinished_stage_says_which(tmp_path):
@@ -145,9 +153,12 @@ def test_the_walkgrab_pipeline_runs_end_to_end_on_the_cpu(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("task, stage", [("WalkPickTurn", "walkpickturn"), ("OpenFridge", "openfridge")])
-def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task, stage, tmp_path):
+def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task, stage, tmp_path, capsys):
   root = tmp_path / stage
   pipeline_cli.main([f"task={task}", "preset=tiny", "shipped=all", f"root={root}", "device=cpu"])
+  # Their body teacher starts from the shipped WalkGrab teacher's actor.
+  out = capsys.readouterr().out
+  assert re.search(r"initialized actor .*body_tracking_walkgrab.*\(BodyTracking\)", out)
   table = json.loads((root / "stages.json").read_text())
   states = {r["stage"]: r["state"] for r in table}
   artifacts = {r["stage"]: r["artifact"] for r in table}

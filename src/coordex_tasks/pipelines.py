@@ -39,7 +39,9 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
   """Stage 1 to 4: leg controller, demonstrations, hand library, both teachers, both priors. `demo` names
   the demonstrations the body teacher and prior learn from (`attempts` of its operator when they are
   recorded); `body` the shipped body teacher and prior made from them (policies/body_tracking_<body>,
-  priors/body_<body>), None where none is shipped; `hand` the hand of the hand stages."""
+  priors/body_<body>), None where none is shipped: that body teacher then starts from the shipped
+  WalkGrab teacher, which walks and already follows most of the other tasks' clips; `hand` the hand of
+  the hand stages."""
   teacher_task, prior_task = _HAND_TASKS[hand.name]
   shipped_teacher, shipped_prior = _SHIPPED_HAND.get(hand.name, (None, None))
   return (
@@ -48,7 +50,8 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
     DemosStage("demos", demo=demo, num=attempts, seed=0, leg_policy="{leg_controller}", shipped=f"demos/{demo.lower()}"),
     HandLibraryStage("hand_library", source="{demos}", build=partial(build_hand_library, hand=hand)),
     TrainStage("body_teacher", task="BodyTracking", overrides=("commands.motion.motions={demos}",),
-               shipped=body and f"policies/body_tracking_{body}"),
+               shipped=body and f"policies/body_tracking_{body}",
+               init=None if body else "policies/body_tracking_walkgrab"),
     TrainStage("hand_teacher", task=teacher_task, overrides=("commands.motion.motions={hand_library}",),
                shipped=shipped_teacher),
     TrainStage("body_prior", task="BodyPrior",

@@ -123,7 +123,8 @@ def make_pipeline(task: str) -> PipelineCfg:
 
 def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   """`<stage>.<key>=<value>`: a field of a demo or hand-library stage (num, seed, ...), or a key=value
-  of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation)."""
+  of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation, `init`
+  for training: the weights a new run starts from, `none` for none)."""
   stages = {s.name: s for s in cfg.stages}
   for item in settings:
     head, sep, value = item.partition("=")
@@ -133,6 +134,11 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
     if name not in stages:
       raise PipelineError(f"{item!r}: no stage {name!r}; stages: {list(stages)}")
     stage = stages[name]
+    if isinstance(stage, TrainStage) and key == "init":
+      if not value:
+        raise PipelineError(f"{item!r}: {name}.init takes a run, a shipped policy (policies/...) or none")
+      stage.init = None if value == "none" else value
+      continue
     if isinstance(stage, (TrainStage, EvalStage)) and not (isinstance(stage, EvalStage) and key == "episodes"):
       stage.overrides = (*stage.overrides, f"{key}={value}")
       continue
@@ -159,6 +165,8 @@ def check_stage_settings(cfg: PipelineCfg) -> None:
   for stage in cfg.stages:
     if isinstance(stage, TrainStage):
       task, overrides = stage.task, stage.overrides
+      if stage.init and not _REF.search(stage.init):
+        _check_init(stage)
     elif isinstance(stage, EvalStage):
       source = trained.get(next(iter(_REF.findall(stage.checkpoint)), ""))
       if source is None:
@@ -171,6 +179,19 @@ def check_stage_settings(cfg: PipelineCfg) -> None:
     except (KeyError, OverrideError, ValueError) as err:
       own = f"; an evaluation stage's own setting is {stage.name}.episodes" if isinstance(stage, EvalStage) else ""
       raise PipelineError(f"stage {stage.name!r} ({task}): {err.args[0] if err.args else err}{own}") from None
+
+
+def _check_init(stage: TrainStage) -> None:
+  """A stage's init= must name a run folder or checkpoint with its run info (its sizes are checked
+  against the task when the run starts)."""
+  from coordex.train.checkpoint import latest_checkpoint, read_run_info
+
+  path = resolve_asset_path(stage.init)
+  try:
+    read_run_info(latest_checkpoint(path))
+  except (FileNotFoundError, ValueError) as err:
+    raise PipelineError(f"stage {stage.name!r}: init={stage.init}: {err}; give a run folder, a model_<it>.pt "
+                        "or a shipped policy (e.g. policies/body_tracking_walkgrab), or none") from None
 
 
 # -- the run --------------------------------------------------------------------------------------------------
