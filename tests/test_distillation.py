@@ -140,3 +140,26 @@ def test_hand_prior_distills_the_shipped_hand_teacher(tmp_path):
   saved = torch.load(run / "model_1.pt", weights_only=False)
   assert saved["student_state_dict"]["prior.0.weight"].shape[1] == 66  # the hand prior reads 66
   assert saved["student_state_dict"]["decoder.0.weight"].shape[1] == 66 + 12
+
+
+def test_a_distillation_stopped_by_sigterm_writes_its_checkpoint_and_its_prior(tmp_path, monkeypatch):
+  import json
+  import signal
+
+  from coordex.priors.artifact import load_prior
+  from coordex.train.runner import CoordexRunner, Terminated
+
+  def sigterm_after_first(self, it, start_it, total_it):
+    signal.raise_signal(signal.SIGTERM)  # the handler train() installs turns it into Terminated
+
+  monkeypatch.setattr(CoordexRunner, "_print_progress", sigterm_after_first)
+  overrides = _tiny("BodyPrior", tmp_path, ["agent.max_iterations=5", "agent.save_interval=100"])
+  with pytest.raises(Terminated):
+    train(_cfg("BodyPrior", overrides), overrides, log_root=tmp_path)
+  run = next((tmp_path / "body_prior").iterdir())
+  assert sorted(p.name for p in run.glob("model_*.pt")) == ["model_0.pt"]
+  spec = json.loads((run / "prior" / "prior.json").read_text())
+  assert spec["source"]["iteration"] == 0 and spec["latent_dim"] == 16
+  saved = torch.load(run / "model_0.pt", weights_only=False)["student_state_dict"]
+  prior = load_prior(run / "prior")
+  torch.testing.assert_close(prior.prior[0].weight, saved["prior.0.weight"], msg="the prior is the saved student's")

@@ -205,6 +205,16 @@ def _load_teacher(runner: CoordexRunner, agent: DistillationRunnerCfg, obs_dims:
   print(f"teacher: {checkpoint} ({info['task']}), frozen", flush=True)
 
 
+def _write_prior(env: ManagerBasedRlEnv, cfg: TaskCfg, runner: CoordexRunner, run_dir: Path) -> None:
+  from coordex.train.prior_export import write_prior
+
+  # <experiment>/<run>, not the machine's path: the folder is shipped with the prior.
+  source = {"task": cfg.task_name, "run": f"{run_dir.parent.name}/{run_dir.name}",
+            "iteration": runner.current_learning_iteration, "teacher": cfg.agent.teacher}
+  out = write_prior(env, cfg.agent, runner.alg.get_policy(), run_dir / "prior", source)
+  print(f"prior: {out} (prior and decoder, frozen; load with coordex.priors.artifact.load_prior)", flush=True)
+
+
 def _main_thread() -> bool:
   import threading
 
@@ -282,11 +292,10 @@ def train(
       print(f"nothing to do: already at iteration {runner.current_learning_iteration} of {cfg.agent.max_iterations}")
   except TimeBudgetReached:
     _save_for_resume(runner, run_dir, ranks, f"time budget of {max_minutes} min spent")
-  except Terminated:
-    _save_for_resume(runner, run_dir, ranks, "\nterminated (SIGTERM)")
-    raise
-  except KeyboardInterrupt:
-    _save_for_resume(runner, run_dir, ranks, "\ninterrupted")
+  except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM (Terminated)
+    _save_for_resume(runner, run_dir, ranks, "\nterminated (SIGTERM)" if isinstance(err, Terminated) else "\ninterrupted")
+    if distilling and ranks.is_main:  # a stopped distillation's student is a usable prior (it says its iteration)
+      _write_prior(env, cfg, runner, run_dir)
     raise
   finally:
     if previous is not None:
@@ -294,13 +303,7 @@ def train(
   done = runner.current_learning_iteration + 1 - first_it if remaining > 0 else 0
   print(f"trained {done} iterations in {time.time() - start:.0f} s; run folder {run_dir}", flush=True)
   if distilling and ranks.is_main:
-    from coordex.train.prior_export import write_prior
-
-    # <experiment>/<run>, not the machine's path: the folder is shipped with the prior.
-    source = {"task": cfg.task_name, "run": f"{run_dir.parent.name}/{run_dir.name}",
-              "iteration": runner.current_learning_iteration, "teacher": cfg.agent.teacher}
-    out = write_prior(env, cfg.agent, runner.alg.get_policy(), run_dir / "prior", source)
-    print(f"prior: {out} (prior and decoder, frozen; load with coordex.priors.artifact.load_prior)", flush=True)
+    _write_prior(env, cfg, runner, run_dir)
   if export_onnx and ranks.is_main and not distilling:  # a student is exported as its prior artifact
     from coordex.train.export import export_policy_onnx
 
