@@ -304,6 +304,38 @@ def test_velocity_command_tracking_error_logged_at_reset():
   expected_xy = torch.linalg.norm(cmd[:, :2], dim=1).mean()
   torch.testing.assert_close(log["Metrics/base_velocity/error_vel_xy"], expected_xy)
   torch.testing.assert_close(log["Metrics/base_velocity/error_vel_yaw"], cmd[:, 2].abs().mean())
+  torch.testing.assert_close(log["Metrics/base_velocity/error_mean_vel_xy"], expected_xy)
+
+
+def _steps_at_yaw_rate(env, cm, rates, dt):
+  for rate in rates:
+    env.sim.qvel[:, 5] = rate  # identity orientation: the world yaw rate is the base's
+    env.episode_length_buf += 1
+    cm.step(dt)
+
+
+def test_the_mean_velocity_error_averages_the_sway_out_within_each_command_window():
+  env = fake_floating_env(4)
+  cm = velocity_commands(env, lin_vel_x=(0.0, 0.0), lin_vel_y=(0.0, 0.0), ang_vel_z=(0.5, 0.5),
+                         rel_standing_envs=0.0, resampling_time_range=(10.0, 10.0))
+  cm.reset(torch.arange(4))
+  # Swaying +-0.3 rad/s about the commanded 0.5 in one window: 0.3 per step, 0 on average.
+  _steps_at_yaw_rate(env, cm, [0.8, 0.2] * 5, dt=0.02)
+  log = cm.reset(torch.arange(4))
+  torch.testing.assert_close(log["Metrics/base_velocity/error_vel_yaw"], torch.tensor(0.3))
+  torch.testing.assert_close(log["Metrics/base_velocity/error_mean_vel_yaw"], torch.tensor(0.0), atol=1e-6, rtol=0)
+  # Two windows of 3 steps (a resample every 4 x 0.125 s), 0.2 too fast in the first, 0.2 too slow in
+  # the second: each window's mean is 0.2 off, though the episode's mean is on the command.
+  cm = velocity_commands(env, lin_vel_x=(0.0, 0.0), lin_vel_y=(0.0, 0.0), ang_vel_z=(0.5, 0.5),
+                         rel_standing_envs=0.0, resampling_time_range=(0.5, 0.5))
+  cm.reset(torch.arange(4))
+  _steps_at_yaw_rate(env, cm, [0.7, 0.7, 0.7, 0.3, 0.3, 0.3], dt=0.125)
+  log = cm.reset(torch.arange(4))
+  torch.testing.assert_close(log["Metrics/base_velocity/error_mean_vel_yaw"], torch.tensor(0.2))
+  torch.testing.assert_close(log["Metrics/base_velocity/error_mean_vel_xy"], torch.tensor(0.0))
+  # A reset starts the next episode's windows afresh.
+  _steps_at_yaw_rate(env, cm, [0.5], dt=0.125)
+  torch.testing.assert_close(cm.terms["base_velocity"].metrics["error_mean_vel_yaw"], torch.zeros(4))
 
 
 # --------------------------------------------------------------------------------------------------

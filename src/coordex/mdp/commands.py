@@ -12,7 +12,14 @@ from coordex.mdp import state
 
 
 class UniformVelocityCommand(CommandTerm):
-  """(vx, vy, yaw rate) in the base frame, uniform in the configured ranges; some envs stand still."""
+  """(vx, vy, yaw rate) in the base frame, uniform in the configured ranges; some envs stand still.
+
+  Metrics (episode means, logged at reset): `error_vel_xy` and `error_vel_yaw`, the per-step
+  |command - measured|, which count the sway within each gait cycle; `error_mean_vel_xy` and
+  `error_mean_vel_yaw`, the error of the mean velocity over each command's window (from one resample
+  to the next), |command - mean measured|, weighted by the window's length: how well the base follows
+  the command on average, the sway averaged out.
+  """
 
   cfg: UniformVelocityCommandCfg
 
@@ -22,7 +29,15 @@ class UniformVelocityCommand(CommandTerm):
     self.metrics = {
       "error_vel_xy": torch.zeros(env.num_envs, device=env.device),
       "error_vel_yaw": torch.zeros(env.num_envs, device=env.device),
+      "error_mean_vel_xy": torch.zeros(env.num_envs, device=env.device),
+      "error_mean_vel_yaw": torch.zeros(env.num_envs, device=env.device),
     }
+    # Per window: the summed signed error (vx, vy, yaw) and its steps; per episode: the closed
+    # windows' |summed error| (xy norm, yaw) and their steps.
+    self._window_err = torch.zeros(env.num_envs, 3, device=env.device)
+    self._window_steps = torch.zeros(env.num_envs, device=env.device)
+    self._closed_err = torch.zeros(env.num_envs, 2, device=env.device)
+    self._closed_steps = torch.zeros(env.num_envs, device=env.device)
     low = [cfg.lin_vel_x[0], cfg.lin_vel_y[0], cfg.ang_vel_z[0]]
     high = [cfg.lin_vel_x[1], cfg.lin_vel_y[1], cfg.ang_vel_z[1]]
     self._low = torch.tensor(low, device=env.device)
@@ -31,8 +46,14 @@ class UniformVelocityCommand(CommandTerm):
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     log = super().reset(env_ids)
-    self._steps.index_fill_(0, env_ids, 0.0)
+    for buf in (self._steps, self._window_err, self._window_steps, self._closed_err, self._closed_steps):
+      buf.index_fill_(0, env_ids, 0.0)
     return log
+
+  @staticmethod
+  def _window_abs(err: torch.Tensor) -> torch.Tensor:
+    """(xy norm, |yaw|) of summed (vx, vy, yaw) errors."""
+    return torch.stack((torch.linalg.norm(err[:, :2], dim=1), err[:, 2].abs()), dim=1)
 
   @property
   def command(self) -> torch.Tensor:
@@ -41,6 +62,12 @@ class UniformVelocityCommand(CommandTerm):
   def resample(self, env_mask: torch.Tensor) -> None:
     if self.cfg.external:
       return
+    # The windows of the worlds drawing a new command close (in place: captured graphs replay these tensors).
+    closing = env_mask[:, None]
+    self._closed_err.add_(torch.where(closing, self._window_abs(self._window_err), torch.zeros_like(self._closed_err)))
+    self._closed_steps.add_(torch.where(env_mask, self._window_steps, torch.zeros_like(self._closed_steps)))
+    self._window_err.copy_(torch.where(closing, torch.zeros_like(self._window_err), self._window_err))
+    self._window_steps.copy_(torch.where(env_mask, torch.zeros_like(self._window_steps), self._window_steps))
     cmd = self._low + torch.rand_like(self._command) * (self._high - self._low)
     standing = torch.rand_like(self._command[:, 0]) < self.cfg.rel_standing_envs
     cmd = torch.where(standing[:, None], torch.zeros_like(cmd), cmd)
@@ -57,6 +84,12 @@ class UniformVelocityCommand(CommandTerm):
     err_yaw = torch.abs(self._command[:, 2] - ang)
     self.metrics["error_vel_xy"] += (err_xy - self.metrics["error_vel_xy"]) / steps
     self.metrics["error_vel_yaw"] += (err_yaw - self.metrics["error_vel_yaw"]) / steps
+    self._window_err.add_(self._command - torch.cat((lin, ang[:, None]), dim=1))
+    self._window_steps.add_(1.0)
+    # Closed windows and the open one, each weighted by its length: sum |window error sum| / steps.
+    mean_err = (self._closed_err + self._window_abs(self._window_err)) / (self._closed_steps + self._window_steps)[:, None]
+    self.metrics["error_mean_vel_xy"].copy_(mean_err[:, 0])
+    self.metrics["error_mean_vel_yaw"].copy_(mean_err[:, 1])
 
 
 @dataclass
