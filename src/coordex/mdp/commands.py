@@ -32,12 +32,10 @@ class UniformVelocityCommand(CommandTerm):
       "error_mean_vel_xy": torch.zeros(env.num_envs, device=env.device),
       "error_mean_vel_yaw": torch.zeros(env.num_envs, device=env.device),
     }
-    # Per window: the summed signed error (vx, vy, yaw) and its steps; per episode: the closed
-    # windows' |summed error| (xy norm, yaw) and their steps.
+    # The open window's summed signed error (vx, vy, yaw); the closed windows' |summed error| (xy norm,
+    # yaw). Over the episode's steps (`_steps`), they give the length-weighted mean of |window mean error|.
     self._window_err = torch.zeros(env.num_envs, 3, device=env.device)
-    self._window_steps = torch.zeros(env.num_envs, device=env.device)
     self._closed_err = torch.zeros(env.num_envs, 2, device=env.device)
-    self._closed_steps = torch.zeros(env.num_envs, device=env.device)
     low = [cfg.lin_vel_x[0], cfg.lin_vel_y[0], cfg.ang_vel_z[0]]
     high = [cfg.lin_vel_x[1], cfg.lin_vel_y[1], cfg.ang_vel_z[1]]
     self._low = torch.tensor(low, device=env.device)
@@ -46,13 +44,13 @@ class UniformVelocityCommand(CommandTerm):
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     log = super().reset(env_ids)
-    for buf in (self._steps, self._window_err, self._window_steps, self._closed_err, self._closed_steps):
+    for buf in (self._steps, self._window_err, self._closed_err):
       buf.index_fill_(0, env_ids, 0.0)
     return log
 
   @staticmethod
-  def _window_abs(err: torch.Tensor) -> torch.Tensor:
-    """(xy norm, |yaw|) of summed (vx, vy, yaw) errors."""
+  def _abs(err: torch.Tensor) -> torch.Tensor:
+    """(xy norm, |yaw|) of (vx, vy, yaw) errors."""
     return torch.stack((torch.linalg.norm(err[:, :2], dim=1), err[:, 2].abs()), dim=1)
 
   @property
@@ -64,10 +62,8 @@ class UniformVelocityCommand(CommandTerm):
       return
     # The windows of the worlds drawing a new command close (in place: captured graphs replay these tensors).
     closing = env_mask[:, None]
-    self._closed_err.add_(torch.where(closing, self._window_abs(self._window_err), torch.zeros_like(self._closed_err)))
-    self._closed_steps.add_(torch.where(env_mask, self._window_steps, torch.zeros_like(self._closed_steps)))
+    self._closed_err.add_(torch.where(closing, self._abs(self._window_err), torch.zeros_like(self._closed_err)))
     self._window_err.copy_(torch.where(closing, torch.zeros_like(self._window_err), self._window_err))
-    self._window_steps.copy_(torch.where(env_mask, torch.zeros_like(self._window_steps), self._window_steps))
     cmd = self._low + torch.rand_like(self._command) * (self._high - self._low)
     standing = torch.rand_like(self._command[:, 0]) < self.cfg.rel_standing_envs
     cmd = torch.where(standing[:, None], torch.zeros_like(cmd), cmd)
@@ -80,14 +76,13 @@ class UniformVelocityCommand(CommandTerm):
     steps = self._steps
     lin = state.root_lin_vel_b(self.env, self.cfg.entity)[:, :2]
     ang = state.root_ang_vel_b(self.env, self.cfg.entity)[:, 2]
-    err_xy = torch.linalg.norm(self._command[:, :2] - lin, dim=1)
-    err_yaw = torch.abs(self._command[:, 2] - ang)
+    err = self._command - torch.cat((lin, ang[:, None]), dim=1)
+    err_xy, err_yaw = self._abs(err).unbind(1)
     self.metrics["error_vel_xy"] += (err_xy - self.metrics["error_vel_xy"]) / steps
     self.metrics["error_vel_yaw"] += (err_yaw - self.metrics["error_vel_yaw"]) / steps
-    self._window_err.add_(self._command - torch.cat((lin, ang[:, None]), dim=1))
-    self._window_steps.add_(1.0)
+    self._window_err.add_(err)
     # Closed windows and the open one, each weighted by its length: sum |window error sum| / steps.
-    mean_err = (self._closed_err + self._window_abs(self._window_err)) / (self._closed_steps + self._window_steps)[:, None]
+    mean_err = (self._closed_err + self._abs(self._window_err)) / steps[:, None]
     self.metrics["error_mean_vel_xy"].copy_(mean_err[:, 0])
     self.metrics["error_mean_vel_yaw"].copy_(mean_err[:, 1])
 
