@@ -5,7 +5,6 @@ refused by what is wrong, and the WalkGrab chain runs end to end on the CPU (pre
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
 import pytest
@@ -153,15 +152,16 @@ def test_the_walkgrab_pipeline_runs_end_to_end_on_the_cpu(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("task, stage", [("WalkPickTurn", "walkpickturn"), ("OpenFridge", "openfridge")])
-def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task, stage, tmp_path, capsys):
+def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task, stage, tmp_path):
   root = tmp_path / stage
   pipeline_cli.main([f"task={task}", "preset=tiny", "shipped=all", f"root={root}", "device=cpu"])
-  # Their body teacher starts from the shipped WalkGrab teacher's actor.
-  out = capsys.readouterr().out
-  assert re.search(r"initialized actor .*body_tracking_walkgrab.*\(BodyTracking\)", out)
   table = json.loads((root / "stages.json").read_text())
   states = {r["stage"]: r["state"] for r in table}
   artifacts = {r["stage"]: r["artifact"] for r in table}
+  # Their body teacher starts from the shipped WalkGrab teacher's actor, and its run says so.
+  started_from = json.loads((Path(artifacts["body_teacher"]) / "task.json").read_text())["init"]
+  assert started_from["task"] == "BodyTracking"
+  assert started_from["checkpoint"].startswith("assets/policies/body_tracking_walkgrab/model_")
   assert [r["stage"] for r in table][-2:] == [stage, "eval"]
   assert states[stage] == states["eval"] == "done"
   assert states["hand_prior"] == "shipped"

@@ -137,6 +137,9 @@ def test_leg_controller_trains_from_the_g1_policy_on_the_cpu(tmp_path: Path, cap
   out = capsys.readouterr().out
   assert "initialized actor and critic from" in out and "(G1Velocity)" in out
   (run,) = (tmp_path / "g1_wuji_velocity").iterdir()
+  started_from = json.loads((run / "task.json").read_text())["init"]
+  assert started_from["task"] == "G1Velocity"
+  assert started_from["checkpoint"].startswith("assets/policies/g1_velocity/model_")
   saved = torch.load(run / "model_0.pt", weights_only=False)
   shipped = read_checkpoint(policies / "g1_velocity" / "model_993.pt")  # compact: expanded to float32
   # The run keeps the layout of the policy it started from.

@@ -1,7 +1,7 @@
 """What is saved beside checkpoints so that play and evaluation rebuild the very same env.
 
-A run folder holds `task.json` (task name, the overrides applied, observation and action sizes)
-and `config.json` (the fully resolved config, readable; functions by qualified name). Rebuilding is
+A run folder holds `task.json` (task name, the overrides applied, observation and action sizes, and
+the checkpoint an `init=` run started from) and `config.json` (the fully resolved config, readable; functions by qualified name). Rebuilding is
 `make_task_cfg(task)` + the same overrides; the resolved dump shows what that produced at training time.
 """
 
@@ -49,9 +49,13 @@ def _package_relative(text: str) -> str:
     return text
 
 
-def write_run_files(run_dir: Path, task: str, overrides: list[str], cfg: Any, obs_dims: dict, action_dim: int) -> None:
+def write_run_files(run_dir: Path, task: str, overrides: list[str], cfg: Any, obs_dims: dict, action_dim: int,
+                    init: dict[str, str] | None = None) -> None:
+  """`init`: the checkpoint (and its task) whose weights started this run, recorded as `init`."""
   run_dir.mkdir(parents=True, exist_ok=True)
   info = {"task": task, "overrides": task_overrides(overrides), "obs_dims": obs_dims, "action_dim": action_dim}
+  if init is not None:
+    info["init"] = to_jsonable(init)
   (run_dir / RUN_FILE).write_text(json.dumps(info, indent=2))
   (run_dir / CONFIG_FILE).write_text(json.dumps(to_jsonable(cfg), indent=2))
 

@@ -264,7 +264,8 @@ def train(
   ranks = rank_info()
   with _removed_if_setup_fails(run_dir if checkpoint is None and ranks.is_main else None):
     if ranks.is_main:  # under torchrun only rank 0 writes; the others train silently
-      write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions)
+      started_from = None if init_from is None else {"checkpoint": str(init_from[0]), "task": init_from[1]["task"]}
+      write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions, init=started_from)
     log_dir = str(run_dir) if ranks.is_main else None
     max_seconds = 60.0 * max_minutes if max_minutes is not None else None
     runner = CoordexRunner(vec_env, cfg.agent.to_rsl_rl(), log_dir=log_dir, device=str(env.device),
