@@ -1,6 +1,6 @@
 """Hand-object terms on a recorded WalkGrab grasp: the grasp predicate agrees with the scripted
 operator's, holds after the recorded success and not at the start; the object's pose in the base
-frame; fingertip forces."""
+frame; fingertip forces, in the world and in the palm frame."""
 
 from __future__ import annotations
 
@@ -14,8 +14,10 @@ from coordex.envs import ManagerBasedRlEnv
 from coordex.mdp import manipulation
 from coordex.motion.clip import load_clip
 from coordex.motion.demo_cfg import make_demo_cfg
+from coordex.utils.math import quat_mul
 from coordex_tasks.demos.common import WorldReader, finger_pose
-from coordex_tasks.robots import WUJI_FINGER_NAMES, WUJI_FINGERTIP_SITES, WUJI_JOINT_NAMES, WUJI_POWER_GRASP
+from coordex_tasks.robots import (WUJI_FINGER_NAMES, WUJI_FINGERTIP_SITES, WUJI_JOINT_NAMES, WUJI_PALM_BODY,
+                                  WUJI_POWER_GRASP)
 
 CLIP = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "walkgrab_s0_000.npz"
 SENSORS = tuple(f"{f}_tip_contact" for f in WUJI_FINGER_NAMES)
@@ -77,3 +79,26 @@ def test_object_pose_in_the_base_frame(env):
   torch.testing.assert_close(manipulation.object_pose_b(env, "bottle"), before, atol=1e-5, rtol=0)
   # In front of the robot at the start (the bottle stands about 2.8 m ahead, 0.37 m to the right).
   assert 2.0 < float(before[0, 0]) < 3.5 and float(before[0, 1]) < 0.0
+
+
+def test_fingertip_forces_in_the_palm_frame_turn_with_the_robot(env):
+  """The same grasp in two worlds, the second turned 90 degrees about the vertical: the world-frame
+  forces turn with it, the palm-frame forces stay, and each is the world force seen from the palm."""
+  clip = load_clip(CLIP)
+  k = clip.meta["success_frame"]
+  _write(env, clip, [k, k])
+  turn = torch.tensor([0.5**0.5, 0.0, 0.0, 0.5**0.5])  # wxyz, +90 degrees about z
+  rot_z = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+  for name in ("robot", "bottle"):
+    a = env.scene[name].root_qpos_adr
+    env.sim.qpos[1, a : a + 3] = rot_z @ env.sim.qpos[1, a : a + 3]
+    env.sim.qpos[1, a + 3 : a + 7] = quat_mul(turn[None], env.sim.qpos[1, a + 3 : a + 7][None])[0]
+  env.sim.forward()
+  world = manipulation.fingertip_forces(env, SENSORS).reshape(2, 5, 3)
+  palm = manipulation.fingertip_forces(env, SENSORS, frame_body=WUJI_PALM_BODY).reshape(2, 5, 3)
+  assert float(world[0].norm(dim=-1).max()) > 1.0  # the grasp presses
+  torch.testing.assert_close(world[1], world[0] @ rot_z.T, atol=0.05, rtol=0.01)
+  torch.testing.assert_close(palm[1], palm[0], atol=0.05, rtol=0.01)
+  rot = env.sim.xmat[:, env.scene["robot"].body_index(WUJI_PALM_BODY)][:, 0]
+  torch.testing.assert_close(palm, torch.einsum("nji,nsj->nsi", rot, world))
+  assert not torch.allclose(palm[0], world[0], atol=0.5)

@@ -7,7 +7,8 @@ The predicate is computed once per step and shared by every term that asks.
 
 Contact sensors are MuJoCo contact sensors reading (found, net force x, y, z), as
 `coordex_tasks.robots.fingertip_contact_sensors` declares them, thumb first; forces are as the sensor
-reports them. Site names resolve to cached device indices, so the terms run inside captured steps.
+reports them (a netforce sensor: the world frame), or in a body's frame (`fingertip_forces(frame_body=)`).
+Site names resolve to cached device indices, so the terms run inside captured steps.
 """
 
 from __future__ import annotations
@@ -20,9 +21,16 @@ from coordex.mdp import state
 from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, quat_to_rotmat, rotmat_first_two_columns
 
 
-def fingertip_forces(env: Any, sensors: tuple[str, ...]) -> torch.Tensor:
-  """(N, 3 S) contact force of each fingertip sensor (flattened, thumb first)."""
-  return torch.cat([state.contact_force_vector(env, s) for s in sensors], dim=1)
+def fingertip_forces(env: Any, sensors: tuple[str, ...], frame_body: str | None = None, frame_entity: str = "robot"
+                     ) -> torch.Tensor:
+  """(N, 3 S) contact force of each fingertip sensor (flattened, thumb first): in the world frame, as a
+  netforce sensor reports it, or, with `frame_body`, in that body's frame (e.g. the palm's, so that the
+  forces read the same whichever way the robot faces)."""
+  forces = torch.stack([state.contact_force_vector(env, s) for s in sensors], dim=1)
+  if frame_body is not None:
+    rot = env.sim.xmat[:, env.scene[frame_entity].body_index(frame_body)][:, 0]  # (N, 3, 3), body -> world
+    forces = forces @ rot  # row vectors: f_body = R^T f_world
+  return forces.flatten(1)
 
 
 def fingertip_force_magnitudes(env: Any, sensors: tuple[str, ...]) -> torch.Tensor:

@@ -11,7 +11,7 @@ Observation (629, actor and critic alike; noise on the actor's groups only), in 
     body_prior       5-frame history: base angular velocity, joint pos, joint vel, decoded action   450
     hand_prior       wrist (palm) velocity 6, finger q 20, q_dot 20, decoded hand action 20     66
     last_action      the previous latent action                                               28
-    hand_object      fingertip forces on the door 15, handle point in the palm frame 9        24
+    hand_object      fingertip forces on the door 15, handle point 9, in the palm frame       24
     objects          fridge 9, handle point 9, door 9 (poses in the base frame), door angle and speed 2   29
     body_prior_mean  16,   hand_prior_mean  12
 
@@ -121,7 +121,8 @@ class TaskObs(ObsGroupCfg):
 @dataclass
 class HandObjectObs(ObsGroupCfg):
   enable_corruption: bool = True
-  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors},
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces,
+                                params={"sensors": HAND.tip_sensors, "frame_body": HAND.palm_body},
                                 noise=UniformNoiseCfg(-0.5, 0.5))
   handle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.site_pose_in, params=_HANDLE_IN_PALM,
                                       noise=_POSE_NOISE)
@@ -141,7 +142,8 @@ class ObjectsObs(ObsGroupCfg):
 class CriticObs(PriorCriticObs):
   """The actor's 629 terms in the actor's order, without noise."""
 
-  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors})
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces,
+                                params={"sensors": HAND.tip_sensors, "frame_body": HAND.palm_body})
   handle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.site_pose_in, params=_HANDLE_IN_PALM)
   fridge_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_FRIDGE)
   handle_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.site_pose_in, params=_HANDLE)

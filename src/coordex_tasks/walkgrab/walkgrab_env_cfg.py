@@ -13,7 +13,7 @@ Observation (618, actor and critic alike; noise on the actor's groups only), in 
     body_prior       5-frame history: base angular velocity, joint pos, joint vel, decoded action   450
     hand_prior       wrist (palm) velocity 6, finger q 20, q_dot 20, decoded hand action 20    66
     last_action      the previous latent action                                              28
-    hand_object      fingertip forces on the bottle 15, bottle pose in the palm frame 9      24
+    hand_object      fingertip forces on the bottle 15, bottle pose 9, in the palm frame     24
     objects          bottle pose 9, table pose 9, in the base frame                          18
     body_prior_mean  16,   hand_prior_mean  12
 
@@ -22,7 +22,9 @@ it sits with the fingertip forces, since the coordinated actor's hand head reads
 critic's prior means are the actor's, computed once per step from the actor's (noisy) prior inputs,
 so those 28 of its inputs carry the actor's noise.
 
-Poses are a position and the first two rotation-matrix columns. The priors read `body_prior` and
+Poses are a position and the first two rotation-matrix columns. The fingertip forces (their frame is not
+in the paper) are turned from the sensors' world frame into the palm frame, like the bottle pose beside
+them, so that a grasp reads the same whichever way the robot faces. The priors read `body_prior` and
 `hand_prior`, whose last-action terms are the decoded actions, as in distillation.
 
 Rewards: every term of tab:rew-walkgrab with its weight (x the control step, as every coordex reward).
@@ -165,7 +167,8 @@ class TaskObs(ObsGroupCfg):
 @dataclass
 class HandObjectObs(ObsGroupCfg):
   enable_corruption: bool = True
-  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors},
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces,
+                                params={"sensors": HAND.tip_sensors, "frame_body": HAND.palm_body},
                                 noise=UniformNoiseCfg(-0.5, 0.5))
   bottle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
                                       params={"entity": "bottle", "body": "body", "frame_body": HAND.palm_body},
@@ -185,7 +188,8 @@ class ObjectsObs(ObsGroupCfg):
 class CriticObs(PriorCriticObs):
   """The actor's 618 terms in the actor's order, without noise."""
 
-  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors})
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces,
+                                params={"sensors": HAND.tip_sensors, "frame_body": HAND.palm_body})
   bottle_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in,
                                       params={"entity": "bottle", "body": "body", "frame_body": HAND.palm_body})
   bottle_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params={"entity": "bottle", "body": "body"})
@@ -328,7 +332,7 @@ DEX3_HAND = walkgrab_hand_object(DEX3)
 
 
 def _on_dex3(obs: HandObjectObs | CriticObs) -> None:
-  obs.tip_forces.params["sensors"] = DEX3.tip_sensors
+  obs.tip_forces.params.update(sensors=DEX3.tip_sensors, frame_body=DEX3.palm_body)
   obs.bottle_pose_palm.params["frame_body"] = DEX3.palm_body
 
 

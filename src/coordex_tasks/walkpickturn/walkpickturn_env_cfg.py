@@ -20,7 +20,7 @@ Observation (620, actor and critic alike; noise on the actor's groups only), in 
     body_prior       5-frame history: base angular velocity, joint pos, joint vel, decoded action   450
     hand_prior       wrist (palm) velocity 6, finger q 20, q_dot 20, decoded hand action 20    66
     last_action      the previous latent action                                              28
-    hand_object      fingertip forces on the cube 15, cube pose in the palm frame 9          24
+    hand_object      fingertip forces on the cube 15, cube pose 9, in the palm frame         24
     objects          cube pose 9, table pose 9, in the base frame                            18
     body_prior_mean  16,   hand_prior_mean  12
 
@@ -161,7 +161,8 @@ class TaskObs(ObsGroupCfg):
 @dataclass
 class HandObjectObs(ObsGroupCfg):
   enable_corruption: bool = True
-  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors},
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces,
+                                params={"sensors": HAND.tip_sensors, "frame_body": HAND.palm_body},
                                 noise=UniformNoiseCfg(-0.5, 0.5))
   cube_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_CUBE_IN_PALM,
                                     noise=_POSE_NOISE)
@@ -179,7 +180,8 @@ class CriticObs(PriorCriticObs):
   """The actor's 620 terms in the actor's order, without noise."""
 
   stage: ObsTermCfg = term(ObsTermCfg, func=mdp.generated_commands, params=_STAGE)
-  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces, params={"sensors": HAND.tip_sensors})
+  tip_forces: ObsTermCfg = term(ObsTermCfg, func=manipulation.fingertip_forces,
+                                params={"sensors": HAND.tip_sensors, "frame_body": HAND.palm_body})
   cube_pose_palm: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_CUBE_IN_PALM)
   cube_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_CUBE)
   table_pose: ObsTermCfg = term(ObsTermCfg, func=manipulation.body_pose_in, params=_TABLE)
