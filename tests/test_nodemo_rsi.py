@@ -149,3 +149,18 @@ def test_fallen_or_moving_worlds_are_not_stored_and_the_buffer_is_fifo():
   term.update(env.step_dt)
   assert int(term.fill[1]) == 3 and int(term.head[1]) == 1
   torch.testing.assert_close(term.qpos_buffer[1, 0], env.sim.qpos[1])
+
+
+def test_a_state_that_passes_its_stages_gate_is_not_stored_for_that_stage():
+  env = _env()
+  term = env.command_manager.terms["stage"]
+  env.step(torch.zeros(env.num_envs, env.action_manager.action_dim))
+  term.stage[:] = 1
+  term.pending[:] = True
+  term.dwell[:] = 5
+  GATE_OPEN[:] = torch.tensor([True, False, False, False])  # world 0 completes stage 1 on this step
+  term.update(env.step_dt)
+  GATE_OPEN[:] = False
+  assert int(term.fill[1]) == 3 and int(term.head[1]) == 0 and int(term.fill[2]) == 0  # worlds 1-3 only
+  assert term.stage.tolist() == [2, 1, 1, 1] and term.pending.tolist() == [True, False, False, False]
+  assert not any(torch.equal(term.qpos_buffer[1, i], env.sim.qpos[0]) for i in range(3))

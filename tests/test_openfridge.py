@@ -117,6 +117,15 @@ def test_door_terms_pay_only_with_contact_and_the_counter_unlocks_success(env):
   r = _rewards(env)
   assert float(r["success"][0]) == 0.0 and float(r["door_held_open"][0]) > 0.0
   torch.testing.assert_close(r["door_closing"], torch.tensor([-20.0, -20.0]))
+  # Let go: the held-open reward stops at once, the success counter keeps its 31 steps.
+  _press(env, [False, False])
+  r = _rewards(env)
+  assert float(r["door_held_open"][0]) == 0.0
+  _door(env, [math.radians(70.0)] * 2, [0.0, 0.0])
+  _press(env, [True, False])
+  r = _rewards(env)  # held again: success at once (counter 32), the reward starts over from one step
+  assert float(r["success"][0]) == pytest.approx(1000.0)
+  assert float(r["door_held_open"][0]) == pytest.approx(100.0 * env.step_dt)
 
 
 def test_backing_away_pays_with_contact_and_letting_go_ends_the_episode(env):

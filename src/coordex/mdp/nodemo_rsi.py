@@ -168,10 +168,11 @@ class StageCommand(CommandTerm):
     self.dwell += running.long()  # steps spent in the stage since entering it, this one included
     in_range = self.stage < cfg.num_stages
     dwell_ok = self.dwell >= self._min_dwell[self.stage.clamp(max=cfg.num_stages - 1)]
-    capture = self.pending & running & in_range & dwell_ok & self._settled()
+    passed = cfg.gate(env, self.stage, **cfg.gate_params) & in_range & running
+    # A state that already passes its stage's gate has left the stage: not a start for it.
+    capture = self.pending & running & in_range & dwell_ok & ~passed & self._settled()
     self._insert(capture)
     self.pending &= ~capture
-    passed = cfg.gate(env, self.stage, **cfg.gate_params) & in_range & running
     self.advanced.copy_(passed)
     self.stage += passed.long()
     # In place: the observe step is a captured graph, and replays keep using these very tensors.

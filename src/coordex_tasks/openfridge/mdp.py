@@ -53,14 +53,20 @@ def door_angle_deg(env: Any, door: DoorCfg) -> torch.Tensor:
 
 class HeldOpen:
   """Control steps this episode with the door held open (angle >= held_angle and a fingertip pressing).
-  The counter only grows; each class term that needs it keeps its own (they see the same states)."""
+  The counter only grows (tab:task_success's held-open counter), unless `consecutive`: then it counts
+  the current hold and returns to 0 when the hold breaks. Each class term that needs it keeps its own
+  (they see the same states)."""
+
+  consecutive: bool = False
 
   def __init__(self, env: Any, cfg: Any):
     self.steps = torch.zeros(env.num_envs, device=env.device)
 
   def update(self, env: Any, hand: HandObjectCfg, door: DoorCfg) -> torch.Tensor:
-    held = (door_angle(env, door) >= door.held_angle) & hand_object.any_contact(env, hand)
-    self.steps += held.float()
+    held = ((door_angle(env, door) >= door.held_angle) & hand_object.any_contact(env, hand)).float()
+    self.steps += held
+    if self.consecutive:
+      self.steps *= held
     return self.steps
 
   def succeeded(self, env: Any, hand: HandObjectCfg, door: DoorCfg) -> torch.Tensor:
@@ -72,7 +78,11 @@ class HeldOpen:
 
 
 class DoorHeldOpenReward(HeldOpen):
-  """clip(seconds held open / seconds, 0, 1). Params: hand, door, seconds."""
+  """clip(seconds of the current hold / seconds, 0, 1), tab:rew-fridge's clip(secs(angle >= 35 deg and c)
+  / 1, 0, 1). Like sustained grasp's secs(.), it counts the hold in progress: a door let go (or fallen
+  below 35 degrees) pays nothing until it is held again. Params: hand, door, seconds."""
+
+  consecutive = True
 
   def __call__(self, env: Any, hand: HandObjectCfg, door: DoorCfg, seconds: float = 1.0) -> torch.Tensor:
     return (self.update(env, hand, door) * env.step_dt / seconds).clamp(0.0, 1.0)

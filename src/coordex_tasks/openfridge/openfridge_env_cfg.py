@@ -19,7 +19,8 @@ Rewards: every term of tab:rew-fridge with its weight and caps (x the control st
 silent, the choices are:
 - c: at least one fingertip sensor (against the door body, which carries the handle) above 1 N;
 - the held-open counter (tab:task_success) counts control steps with the door >= 35 degrees and c, over
-  the whole episode; door held open pays clip(its seconds / 1 s, 0, 1);
+  the whole episode; door held open pays clip(seconds of the current hold / 1 s, 0, 1), so it stops
+  paying when the door is let go (secs(.) read as for WalkGrab's sustained grasp);
 - door open progress and closing use the hinge speed in rad/s, as printed (0.02 rad/s saturates them);
 - hand far from handle: the palm more than 0.6 m from the handle point, which ends the episode
   (at the start it is about 0.3 m);
