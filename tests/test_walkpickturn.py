@@ -243,8 +243,8 @@ def test_train_then_evaluate_reports_stages_success_and_drop(tiny_priors, tmp_pa
   result = evaluate(apply_overrides(make_task_cfg("WalkPickTurn"), overrides), checkpoint, info, episodes=2)
   assert result.episodes >= 2
   assert set(result.terminations) == {"time_out", "fall", "dropped"}  # success does not end an episode
-  assert {"success", "max_stage", "dropped", "min_heading_error", "min_tip_distance", "max_lift"} <= set(result.metrics)
+  assert {"success", "max_stage", "dropped", "min_heading_error_deg", "min_tip_distance", "max_lift"} <= set(result.metrics)
   assert result.success_rate == result.metrics["success"] == 0.0  # 0.5 s: still at the start
   assert result.metrics["max_stage"] == 0.0
-  assert 0.0 < result.metrics["min_heading_error"] <= math.pi  # a minimum over counted steps (never the inf start)
+  assert 0.0 < result.metrics["min_heading_error_deg"] <= 180.0  # a minimum over counted steps (never the inf start)
   assert 0.0 < result.metrics["min_tip_distance"] < 2.0

@@ -18,7 +18,9 @@ from coordex_tasks.robots import G1_JOINT_NAMES, WUJI_JOINT_NAMES, WUJI_PALM_BOD
 
 ACTOR_GROUPS = ("task", "body_prior", "hand_prior", "last_action", "hand_object", "objects", "body_prior_mean",
                 "hand_prior_mean")
-"""The actor's observation groups, in tab:obs-all's order."""
+"""The actor's observation groups, in tab:obs-all's order but for one term: the object's pose in the palm
+frame sits in `hand_object` with the fingertip forces (the hand head reads that group whole), not after
+the base-frame poses in `objects`."""
 
 TABLE_PARTS = {"pelvis": False, "torso_link": False, "left_hip_pitch_link": True, "right_hip_pitch_link": True,
                "left_shoulder_pitch_link": True, "right_shoulder_pitch_link": True}

@@ -15,6 +15,9 @@ Observation (629, actor and critic alike; noise on the actor's groups only), in 
     objects          fridge 9, handle point 9, door 9 (poses in the base frame), door angle and speed 2   29
     body_prior_mean  16,   hand_prior_mean  12
 
+tab:obs-all lists the handle's palm-frame pose after the base-frame poses; here it sits with the
+fingertip forces, since the coordinated actor's hand head reads that group whole (as in WalkGrab).
+
 Rewards: every term of tab:rew-fridge with its weight and caps (x the control step). Where the paper is
 silent, the choices are:
 - c: at least one fingertip sensor (against the door body, which carries the handle) above 1 N;

@@ -42,11 +42,18 @@ class StageGateCfg:
   table_sensors: tuple[str, ...] = ()
   """Robot-table contact sensors; stage 0 needs all of them below table_force."""
   table_force: float = 5.0
+  """The paper's "no table collision" read as every table sensor at or below this [N] (chosen, as the
+  table-contact penalty's 5 N)."""
 
 
 def heading_error(env: Any, target: float, entity: str = "robot") -> torch.Tensor:
   """(N,) |wrap(yaw - target)| [rad]."""
   return torch.abs(wrap_to_pi(quat_yaw(state.root_quat_w(env, entity)) - target))
+
+
+def heading_error_deg(env: Any, target: float, entity: str = "robot") -> torch.Tensor:
+  """(N,) heading_error in degrees (the paper's evaluation unit)."""
+  return torch.rad2deg(heading_error(env, target, entity))
 
 
 def hand_open_deviation(env: Any, hand: HandObjectCfg, joint_names: tuple[str, ...] | None = None) -> torch.Tensor:

@@ -285,8 +285,9 @@ class WalkPickTurnMetrics:
   max_stage: MetricTermCfg = term(MetricTermCfg, func=nodemo_rsi.current_stage, reduce="max")
   """The furthest stage reached (3: succeeded)."""
   dropped: MetricTermCfg = term(MetricTermCfg, func=wpt.DroppedAfterLift, reduce="max", params=_HAND)
-  min_heading_error: MetricTermCfg = term(MetricTermCfg, func=wpt.heading_error, reduce="min",
-                                          params={"target": GATES.target_heading})
+  min_heading_error_deg: MetricTermCfg = term(MetricTermCfg, func=wpt.heading_error_deg, reduce="min",
+                                              params={"target": GATES.target_heading})
+  """The smallest heading error from the target (world yaw pi) this episode [degrees], as the paper reports it."""
   min_tip_distance: MetricTermCfg = term(MetricTermCfg, func=wpt.min_tip_distance, reduce="min", params=_HAND)
   tip_contact: MetricTermCfg = term(MetricTermCfg, func=ho.fingertip_contact, params=_HAND)
   max_lift: MetricTermCfg = term(MetricTermCfg, func=ho.lift, reduce="max", params=_HAND)
