@@ -18,7 +18,8 @@ from typing import Any
 import torch
 
 from coordex.mdp import state
-from coordex.utils.math import quat_apply, quat_conjugate, quat_mul, quat_to_rotmat, rotmat_first_two_columns
+from coordex.utils.math import (quat_apply, quat_apply_inverse, quat_conjugate, quat_mul, quat_to_rotmat,
+                               rotmat_first_two_columns)
 
 
 def fingertip_forces(env: Any, sensors: tuple[str, ...], frame_body: str | None = None, frame_entity: str = "robot"
@@ -28,8 +29,8 @@ def fingertip_forces(env: Any, sensors: tuple[str, ...], frame_body: str | None 
   forces read the same whichever way the robot faces)."""
   forces = torch.stack([state.contact_force_vector(env, s) for s in sensors], dim=1)
   if frame_body is not None:
-    rot = env.sim.xmat[:, env.scene[frame_entity].body_index(frame_body)][:, 0]  # (N, 3, 3), body -> world
-    forces = forces @ rot  # row vectors: f_body = R^T f_world
+    quat = env.sim.xquat[:, env.scene[frame_entity].body_index(frame_body)][:, 0]
+    forces = quat_apply_inverse(quat[:, None].expand(-1, forces.shape[1], -1), forces)
   return forces.flatten(1)
 
 

@@ -1,8 +1,9 @@
 """What is saved beside checkpoints so that play and evaluation rebuild the very same env.
 
 A run folder holds `task.json` (task name, the overrides applied, observation and action sizes, and
-the checkpoint an `init=` run started from) and `config.json` (the fully resolved config, readable; functions by qualified name). Rebuilding is
-`make_task_cfg(task)` + the same overrides; the resolved dump shows what that produced at training time.
+the checkpoint an `init=` run started from) and `config.json` (the fully resolved config, readable;
+functions by qualified name). Rebuilding is `make_task_cfg(task)` + the same overrides; the resolved
+dump shows what that produced at training time.
 """
 
 from __future__ import annotations
