@@ -87,8 +87,9 @@ def test_captured_step_computes_what_the_eager_step_computes(task):
     torch.testing.assert_close(replayed[1][group], eager[1][group], msg=f"observation group {group} differs")
   changed = 0
   for t, c, e, s in zip(state, replayed[2], eager[2], saved):
-    torch.testing.assert_close(c, e, msg=f"state tensor {tuple(t.shape)} written differently")
-    changed += not torch.equal(e, s)
+    # NaN is a state too (CarriedForward's start before a lift): equal where both are NaN.
+    torch.testing.assert_close(c, e, equal_nan=True, msg=f"state tensor {tuple(t.shape)} written differently")
+    changed += not torch.equal(e.nan_to_num(), s.nan_to_num()) if e.is_floating_point() else not torch.equal(e, s)
   assert changed >= 5, "the step was expected to update episode sums, timers, commands and histories"
 
 

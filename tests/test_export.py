@@ -12,7 +12,7 @@ from coordex.assets import assets_dir
 from coordex.cli import train as train_cli
 from coordex.cli.args import build_task_cfg, load_run
 from coordex.envs import ManagerBasedRlEnv
-from coordex.train.export import read_metadata, run_onnx
+from coordex.train.export import onnx_module, read_metadata, run_onnx
 from coordex.train.play import load_policy
 
 POLICIES = Path(__file__).resolve().parents[1] / "assets" / "policies"
@@ -107,3 +107,19 @@ def test_a_compact_checkpoint_exports_its_int8_weights_exactly(tmp_path):
     expected = policy(obs).numpy()
   flat = torch.cat([obs[g] for g in groups], dim=-1).numpy()
   np.testing.assert_allclose(run_onnx(out, flat), expected, atol=1e-5, rtol=1e-5)
+
+
+def test_the_exportable_form_is_taken_with_or_without_the_verbose_argument():
+  # rsl-rl 5.5.1's MLPModel.as_onnx(verbose) has no default; 5.5.2's as_onnx() takes no argument.
+  class Needs(torch.nn.Module):
+    def as_onnx(self, verbose):
+      assert verbose is False
+      return torch.nn.Linear(2, 1)
+
+  class Takes(torch.nn.Module):
+    def as_onnx(self):
+      return torch.nn.Linear(2, 1)
+
+  for policy in (Needs(), Takes()):
+    module = onnx_module(policy)
+    assert isinstance(module, torch.nn.Linear) and not module.training and module.weight.device.type == "cpu"

@@ -28,6 +28,7 @@ onnx's reference evaluator, hence the opset.
 
 from __future__ import annotations
 
+import inspect
 import json
 import warnings
 from pathlib import Path
@@ -81,13 +82,21 @@ def _actuators(model: mujoco.MjModel) -> list[dict[str, Any]]:
   return out
 
 
+def onnx_module(policy: torch.nn.Module) -> torch.nn.Module:
+  """The policy's exportable form (its `as_onnx()`) on the cpu, in eval mode. rsl-rl 5.5.1's MLPModel
+  requires the `verbose` argument that 5.5.0 and 5.5.2 default or do not have."""
+  takes_verbose = "verbose" in inspect.signature(policy.as_onnx).parameters
+  module = policy.as_onnx(verbose=False) if takes_verbose else policy.as_onnx()
+  return module.to("cpu").eval()
+
+
 def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict[str, Any]) -> Path:
   """Write an rsl-rl model's ONNX form (its `as_onnx()`) to `path`, self-contained, with metadata."""
   import onnx
 
   path = Path(path)
   path.parent.mkdir(parents=True, exist_ok=True)
-  module = policy.as_onnx().to("cpu").eval()
+  module = onnx_module(policy)
   names_in, names_out = list(module.input_names), list(module.output_names)
   tmp = path.with_name(path.stem + ".tmp.onnx")
   with warnings.catch_warnings():

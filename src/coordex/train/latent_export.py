@@ -28,6 +28,7 @@ from torch import nn
 
 from coordex.mdp.latent_action import LatentPriorAction, prior_mean
 from coordex.priors.artifact import LatentPrior
+from coordex.train.export import onnx_module
 
 
 @dataclass
@@ -84,7 +85,7 @@ class LatentChain(nn.Module):
     unknown = set(self.mean_groups.values()) - {t.name for t in self.terms}
     if unknown:
       raise ValueError(f"prior-mean groups read latent terms {sorted(unknown)} that the action manager does not have")
-    self.actor = policy.as_onnx().to("cpu").eval()
+    self.actor = onnx_module(policy)
 
   def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, ...]:
     parts = {g: obs[:, a:b] for g, (a, b) in self._columns.items()}
