@@ -4,6 +4,7 @@ settings and the residual PPO runner (tab:hp-shared)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 from coordex import mdp
@@ -116,9 +117,15 @@ def grasp_task_sim() -> SimCfg:
 
 
 def residual_agent(experiment_name: str) -> PpoRunnerCfg:
-  """PPO over the priors (tab:hp-shared): the coordinated actor, critic [1024, 512, 256], 24 steps, std 0.22."""
+  """PPO over the priors (tab:hp-shared): the coordinated actor, critic [1024, 512, 256], 24 steps, std 0.22.
+
+  The std is bounded below e^-1 = 0.37, the fixed std of PULSE's downstream policies in their latent space
+  (the paper gives only the initial 0.22). Unbounded, WalkGrab's std grew in every one of the 28 dimensions
+  from 0.22 to 0.83-1.19 over its first 685 iterations (H200), while reach stayed near 0: residual noise of
+  a whole prior std drowns the precision a grasp needs (docs/walkgrab.md)."""
   return PpoRunnerCfg(
     num_steps_per_env=24, max_iterations=20000, save_interval=100, experiment_name=experiment_name,
-    init_noise_std=0.22, actor=CoordinatedActorCfg(), critic=MlpCfg(hidden_dims=(1024, 512, 256)),
+    init_noise_std=0.22, max_noise_std=math.exp(-1.0), actor=CoordinatedActorCfg(),
+    critic=MlpCfg(hidden_dims=(1024, 512, 256)),
     actor_obs_groups=ACTOR_GROUPS, critic_obs_groups=("critic",),
   )

@@ -198,8 +198,7 @@ class ManagerBasedRlEnv(gym.Env):
     ids, keys, graph = self._reset_graphs[k]
     ids.copy_(env_ids)
     values = graph()
-    if self.cfg.sim.forward_on_reset:
-      self.sim.forward()
+    self._forward_after_reset()
     self.reset_counts["replayed" if graph.captured else "eager"] += 1
     if graph.failed:
       self._capture_resets = False
@@ -228,10 +227,19 @@ class ManagerBasedRlEnv(gym.Env):
     if hasattr(self, "observation_manager"):
       self.observation_manager.reset(env_ids)
     self.episode_length_buf.index_fill_(0, env_ids, 0)
-    if forward and self.cfg.sim.forward_on_reset:
-      self.sim.forward()
+    if forward:
+      self._forward_after_reset()
     self.state_cache.clear()
     return log
+
+  def _forward_after_reset(self) -> None:
+    """The forward `sim.forward_on_reset` and `sim.reset_forward` ask for (over all worlds)."""
+    if not self.cfg.sim.forward_on_reset:
+      return
+    if self.cfg.sim.reset_forward == "kinematics":
+      self.sim.forward_kinematics()
+    else:
+      self.sim.forward()
 
   def _count_faults(self, nonfinite: torch.Tensor, overflow: torch.Tensor) -> None:
     counts = torch.stack([nonfinite.sum(), overflow.sum()])

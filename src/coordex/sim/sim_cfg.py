@@ -35,6 +35,13 @@ class SimCfg:
   """Run forward after resets so kinematics and sensors of reset worlds are fresh for the next
   observation. A full forward over all worlds costs about a fifth of a control step; tasks whose
   observations read only qpos/qvel (and commands, actions) can turn it off."""
+  reset_forward: str = "full"
+  """Which forward runs after resets (with forward_on_reset): "full", MuJoCo's forward, so everything
+  agrees with the written state; or "kinematics", only the poses of bodies, sites and geoms and the
+  body velocities (kinematics, com_pos, com_vel), which is all that pose and velocity observations
+  read, at a fraction of the cost. With "kinematics", contacts, sensors and constraint forces of a
+  reset world are not recomputed for the written state until the next control step: only for tasks
+  whose observations read none of them."""
 
   def __post_init__(self) -> None:
     if self.timestep <= 0:
@@ -43,6 +50,7 @@ class SimCfg:
       ("integrator", ("euler", "implicit", "implicitfast")),
       ("solver", ("newton", "cg")),
       ("cone", ("pyramidal", "elliptic")),
+      ("reset_forward", ("full", "kinematics")),
     ):
       value = getattr(self, name)
       if value not in allowed:

@@ -225,6 +225,16 @@ class Simulation:
     """Recompute positions, velocities-dependent quantities and sensors from qpos/qvel."""
     self._run_captured("forward", lambda: mjw.forward(self.model, self.data))
 
+  def _launch_kinematics(self) -> None:
+    mjw.kinematics(self.model, self.data)
+    mjw.com_pos(self.model, self.data)
+    mjw.com_vel(self.model, self.data)
+
+  def forward_kinematics(self) -> None:
+    """Recompute only the poses of bodies, sites and geoms and the body velocities (cvel) from
+    qpos/qvel: no collision, constraints, forces or sensors."""
+    self._run_captured("kinematics", self._launch_kinematics)
+
   def _run_captured(self, name: str, fn) -> None:
     """Run fn through its captured graph (eagerly when sim.use_graph is off).
 

@@ -32,12 +32,17 @@ def _runner_keys(cfg: Any) -> dict[str, Any]:
           "logger": "tensorboard", "check_for_nan": True}
 
 
-def _mlp_model(cfg: Any, init_std: float | None) -> dict[str, Any]:
+BOUNDED_GAUSSIAN = "coordex.policies.bounded_gaussian:BoundedGaussianDistribution"
+
+
+def _mlp_model(cfg: Any, init_std: float | None, max_std: float | None = None) -> dict[str, Any]:
   """rsl-rl's model entry (MLPModel unless the config names its class); with init_std, a Gaussian output
-  distribution of that initial std."""
+  distribution of that initial std, and with max_std one whose std stays below max_std."""
   out = {"class_name": "MLPModel", **dataclasses.asdict(cfg)}
   out.update({k: list(v) for k, v in out.items() if isinstance(v, tuple)})
-  if init_std is not None:
+  if init_std is not None and max_std is not None:
+    out["distribution_cfg"] = {"class_name": BOUNDED_GAUSSIAN, "init_std": init_std, "max_std": max_std}
+  elif init_std is not None:
     out["distribution_cfg"] = {"class_name": "GaussianDistribution", "init_std": init_std}
   return out
 
@@ -139,6 +144,9 @@ class PpoRunnerCfg:
   """Suffix of the run folder."""
   init_noise_std: float = 1.0
   """Initial standard deviation of the Gaussian action distribution."""
+  max_noise_std: float | None = None
+  """Upper bound of that standard deviation (coordex.policies.bounded_gaussian, a smooth bound that the std
+  can leave again); None: unbounded, rsl-rl's GaussianDistribution."""
   actor: MlpCfg | CoordinatedActorCfg = field(default_factory=MlpCfg)
   """The actor model: an MLP, or the coordinated residual actor of the downstream tasks."""
   critic: MlpCfg = field(default_factory=MlpCfg)
@@ -152,13 +160,16 @@ class PpoRunnerCfg:
     """Refuse settings rsl-rl would fail on only once the env is built (or would train nonsense with)."""
     _check_runner(self)
     _check_positive("agent.init_noise_std", self.init_noise_std)
+    if self.max_noise_std is not None:
+      _require(self.max_noise_std > self.init_noise_std, "agent.max_noise_std", self.max_noise_std,
+               f"must exceed agent.init_noise_std={self.init_noise_std}, or be None for no bound")
     _check_model("agent.actor", self.actor)
     _check_model("agent.critic", self.critic)
     self.algorithm.check("agent.algorithm")
 
   def to_rsl_rl(self) -> dict[str, Any]:
     def model(cfg: MlpCfg, stochastic: bool) -> dict[str, Any]:
-      return _mlp_model(cfg, self.init_noise_std if stochastic else None)
+      return _mlp_model(cfg, self.init_noise_std, self.max_noise_std) if stochastic else _mlp_model(cfg, None)
 
     return {
       **_runner_keys(self),
