@@ -32,24 +32,24 @@ def make_env(task: str = "G1Velocity") -> ManagerBasedRlEnv:
   return ManagerBasedRlEnv(cfg)
 
 
-def _state_tensors(obj, seen=None) -> list[torch.Tensor]:
-  """Every device tensor reachable from obj's attributes: the state a step may write."""
+def _state_tensors(obj, seen=None, path="env") -> dict[str, torch.Tensor]:
+  """Every device tensor reachable from obj's attributes, by its attribute path: the state a step may write."""
   seen = set() if seen is None else seen
   # The graphs' own output buffers are what replays write and eager runs do not: not env state.
   if id(obj) in seen or isinstance(obj, (str, bytes, int, float, bool, type(None), torch.device, TensorGraph)):
-    return []
+    return {}
   seen.add(id(obj))
   if isinstance(obj, torch.Tensor):
-    return [obj] if obj.is_cuda else []
+    return {path: obj} if obj.is_cuda else {}
   if isinstance(obj, dict):
-    items = obj.values()
+    items = [(f"{path}[{str(k)[:40]}]", v) for k, v in obj.items()]
   elif isinstance(obj, (list, tuple)):
-    items = obj
+    items = [(f"{path}[{i}]", v) for i, v in enumerate(obj)]
   elif hasattr(obj, "__dict__") and type(obj).__module__.startswith(("coordex", "coordex_tasks")):
-    items = vars(obj).values()
+    items = [(f"{path}.{k}", v) for k, v in vars(obj).items()]
   else:
-    return []
-  return [t for item in items for t in _state_tensors(item, seen)]
+    return {}
+  return {p: t for name, item in items for p, t in _state_tensors(item, seen, name).items()}
 
 
 @pytest.mark.parametrize("task", ["G1Velocity", "BodyTracking", "WalkGrab", "WalkPickTurn", "OpenFridge"])
@@ -64,7 +64,8 @@ def test_captured_step_computes_what_the_eager_step_computes(task):
   assert env.managers_captured
   env.sim.step()
 
-  state = [t for t in _state_tensors(env) if t.data_ptr() not in {v.data_ptr() for v in _state_tensors(env.sim)}]
+  sim_ptrs = {v.data_ptr() for v in _state_tensors(env.sim).values()}
+  names, state = zip(*[(p, t) for p, t in _state_tensors(env).items() if t.data_ptr() not in sim_ptrs])
   saved = [t.clone() for t in state]
   rng = torch.cuda.get_rng_state(env.device)
 
@@ -86,9 +87,9 @@ def test_captured_step_computes_what_the_eager_step_computes(task):
   for group in eager[1]:
     torch.testing.assert_close(replayed[1][group], eager[1][group], msg=f"observation group {group} differs")
   changed = 0
-  for t, c, e, s in zip(state, replayed[2], eager[2], saved):
+  for name, c, e, s in zip(names, replayed[2], eager[2], saved):
     # NaN is a state too (CarriedForward's start before a lift): equal where both are NaN.
-    torch.testing.assert_close(c, e, equal_nan=True, msg=f"state tensor {tuple(t.shape)} written differently")
+    torch.testing.assert_close(c, e, equal_nan=True, msg=f"{name} {tuple(e.shape)} written differently")
     changed += not torch.equal(e.nan_to_num(), s.nan_to_num()) if e.is_floating_point() else not torch.equal(e, s)
   assert changed >= 5, "the step was expected to update episode sums, timers, commands and histories"
 
@@ -134,7 +135,7 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(t
   others = torch.tensor([1, 7, 40], device=DEVICE)  # same count, so the same graph, new ids
   graph_inputs = {ids.data_ptr() for ids, _, _ in env._reset_graphs.values()}
   # Manager buffers and the simulation's views (qpos, qvel, ctrl, ...), not the graphs' id inputs.
-  state = [t for t in _state_tensors(env) if t.data_ptr() not in graph_inputs]
+  names, state = zip(*[(p, t) for p, t in _state_tensors(env).items() if t.data_ptr() not in graph_inputs])
   saved = [t.clone() for t in state]
   rng = torch.cuda.get_rng_state(env.device)
   replayed_log = env._reset_finished(others)
@@ -147,8 +148,8 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(t
   assert replayed_log.keys() == eager_log.keys() and any(k.startswith("Episode_Reward/") for k in eager_log)
   for key in eager_log:
     torch.testing.assert_close(replayed_log[key], eager_log[key].float(), msg=f"log {key}")
-  for t, c in zip(state, replayed):
-    torch.testing.assert_close(c, t, msg=f"state tensor {tuple(t.shape)} reset differently")
+  for name, t, c in zip(names, state, replayed):
+    torch.testing.assert_close(c, t, equal_nan=True, msg=f"{name} {tuple(t.shape)} reset differently")
   untouched = [i for i in range(NUM_ENVS) if i not in others.tolist()]
   torch.testing.assert_close(env.sim.qpos[untouched], saved[[id(t) for t in state].index(id(env.sim.qpos))][untouched])
   assert env.episode_length_buf[others].eq(0).all() and env.episode_length_buf[untouched].gt(0).all()
