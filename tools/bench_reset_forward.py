@@ -1,7 +1,9 @@
 """Time what a step with resets pays after them: MuJoCo's full forward against the kinematics pass
 (`sim.reset_forward`), beside the control step itself, all over every world of a task's scene.
 
-    python tools/bench_reset_forward.py --task BodyTracking --num-envs 64 --device cpu
+    python tools/bench_reset_forward.py --task BodyTracking --num-envs 64 --device cpu [key=value ...]
+
+Trailing key=value arguments override the task's config as on coordex-train's command line.
 """
 
 from __future__ import annotations
@@ -11,7 +13,8 @@ import time
 
 import torch
 
-from coordex.envs import ManagerBasedRlEnv, make_task_cfg
+from coordex.cli.args import build_task_cfg
+from coordex.envs import ManagerBasedRlEnv
 
 
 def main() -> None:
@@ -20,11 +23,11 @@ def main() -> None:
   parser.add_argument("--num-envs", type=int, default=64)
   parser.add_argument("--device", default="cpu")
   parser.add_argument("--repeats", type=int, default=10)
+  parser.add_argument("overrides", nargs="*", help="key=value overrides of the task's config")
   args = parser.parse_args()
   if args.num_envs < 1 or args.repeats < 1:
     parser.error(f"--num-envs={args.num_envs} and --repeats={args.repeats} must be at least 1")
-  cfg = make_task_cfg(args.task)
-  cfg.device, cfg.scene.num_envs = args.device, args.num_envs
+  cfg = build_task_cfg(args.task, [f"device={args.device}", f"scene.num_envs={args.num_envs}", *args.overrides])
   env = ManagerBasedRlEnv(cfg)
   env.reset(seed=0)
   for _ in range(3):  # off the written start states, into the states the physics visits
