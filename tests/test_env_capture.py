@@ -42,7 +42,7 @@ def _state_tensors(obj, seen=None, path="env") -> dict[str, torch.Tensor]:
   if isinstance(obj, torch.Tensor):
     return {path: obj} if obj.is_cuda else {}
   if isinstance(obj, dict):
-    items = [(f"{path}[{str(k)[:40]}]", v) for k, v in obj.items()]
+    items = [(f"{path}[{k}]", v) for k, v in obj.items()]  # whole keys: cut ones could coincide
   elif isinstance(obj, (list, tuple)):
     items = [(f"{path}[{i}]", v) for i, v in enumerate(obj)]
   elif hasattr(obj, "__dict__") and type(obj).__module__.startswith(("coordex", "coordex_tasks")):

@@ -6,7 +6,10 @@ smooth: the std can approach max_std and come back. Everything else (sampling, e
 the deterministic output for export) is the rsl-rl distribution's.
 
 A checkpoint of a plain GaussianDistribution (its `std_param`) loads into this one: its std, where it lies
-at or above the bound, becomes 0.99 max_std, so that `init=` continues a run that was trained unbounded.
+at or above the bound, becomes 0.99 max_std, so that `init=` continues a run that was trained unbounded
+(its optimizer state belongs to the old parameter: coordex.train.runner refuses to resume it). The bound
+is saved with the logit (`max_std`), and a checkpoint made under another bound loads with its std kept
+(inside this bound).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from torch.distributions import Normal
 from rsl_rl.modules import GaussianDistribution
 
 _BELOW_BOUND = 0.99  # a loaded std at or past the bound starts just inside it (sigmoid reaches 1 only at inf)
+_MIN_STD = 1e-6  # rsl-rl's floor of a plain Gaussian's std
 
 
 class BoundedGaussianDistribution(GaussianDistribution):
@@ -28,20 +32,32 @@ class BoundedGaussianDistribution(GaussianDistribution):
       raise ValueError(f"init_std={init_std} must lie in (0, max_std={max_std})")
     super().__init__(output_dim, init_std=init_std)
     del self.std_param  # the parent's unbounded parameter; this one learns the logit
-    self.max_std = float(max_std)
-    self.std_logit = nn.Parameter(torch.full((output_dim,), self._logit(init_std)))
+    self.register_buffer("max_std", torch.tensor(float(max_std)))
+    self.std_logit = nn.Parameter(self._logit(torch.full((output_dim,), float(init_std))))
 
-  def _logit(self, std: float | torch.Tensor) -> float | torch.Tensor:
-    p = std / self.max_std
-    return math.log(p / (1.0 - p)) if isinstance(p, float) else torch.log(p / (1.0 - p))
+  def _logit(self, std: torch.Tensor) -> torch.Tensor:
+    p = std.clamp(_MIN_STD, _BELOW_BOUND * float(self.max_std)) / self.max_std
+    return torch.log(p / (1.0 - p))
 
   def update(self, mlp_output: torch.Tensor) -> None:
-    self._distribution = Normal(mlp_output, self.max_std * torch.sigmoid(self.std_logit))
+    std = (self.max_std * torch.sigmoid(self.std_logit)).clamp(min=_MIN_STD)
+    self._distribution = Normal(mlp_output, std)
 
   def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs) -> None:
     plain = state_dict.pop(prefix + "std_param", None)
+    saved_max = state_dict.get(prefix + "max_std")
     if plain is not None and prefix + "std_logit" not in state_dict:
-      if not torch.isfinite(plain).all() or (plain <= 0).any():
-        raise ValueError(f"{prefix}std_param: a plain Gaussian's std must be finite and positive, got {plain.tolist()}")
-      state_dict[prefix + "std_logit"] = self._logit(plain.clamp(max=_BELOW_BOUND * self.max_std))
+      if not torch.isfinite(plain).all():
+        raise RuntimeError(f"{prefix}std_param: a plain Gaussian's std must be finite, got {plain.tolist()}")
+      state_dict[prefix + "std_logit"] = self._logit(plain.to(self.max_std))
+    elif saved_max is not None and prefix + "std_logit" in state_dict and not torch.equal(saved_max, self.max_std):
+      std = saved_max * torch.sigmoid(state_dict[prefix + "std_logit"])
+      state_dict[prefix + "std_logit"] = self._logit(std.to(self.max_std))
+    state_dict[prefix + "max_std"] = self.max_std.clone()  # the bound is this run's, not the file's
     super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+def reparametrized_std(actor_state: dict, actor: nn.Module) -> bool:
+  """Whether loading `actor_state` into `actor` turns a plain Gaussian's std into a bounded one's logit."""
+  params = dict(actor.named_parameters())
+  return any(k.endswith("std_param") and k[: -len("std_param")] + "std_logit" in params for k in actor_state)

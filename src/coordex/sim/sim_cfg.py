@@ -39,9 +39,9 @@ class SimCfg:
   """Which forward runs after resets (with forward_on_reset): "full", MuJoCo's forward, so everything
   agrees with the written state; or "kinematics", only the poses of bodies, sites and geoms and the
   body velocities (kinematics, com_pos, com_vel), which is all that pose and velocity observations
-  read, at a fraction of the cost. With "kinematics", contacts, sensors and constraint forces of a
-  reset world are not recomputed for the written state until the next control step: only for tasks
-  whose observations read none of them."""
+  read, at a fraction of the cost. With "kinematics", contacts, sensors and constraint forces are not
+  recomputed for the written state until the next control step (and a reset of world 0 clears the
+  contact list MuJoCo-Warp shares across worlds): only for tasks whose observations read none of them."""
 
   def __post_init__(self) -> None:
     if self.timestep <= 0:

@@ -26,6 +26,7 @@ from coordex.train.checkpoint import (
   require_training_state,
   write_run_files,
 )
+from coordex.policies.bounded_gaussian import reparametrized_std
 from coordex.train.agent_cfg import DistillationRunnerCfg
 from coordex.train.compact import CheckpointError, read_checkpoint
 from coordex.train.distributed import rank_info
@@ -81,6 +82,12 @@ class CoordexRunner(OnPolicyRunner):
   def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None) -> dict:
     """rsl-rl's load, reading compact checkpoints too and refusing unreadable files with their path."""
     saved = read_checkpoint(path, map_location or str(self.device))
+    wants_optimizer = (load_cfg is None or load_cfg.get("optimizer", False)) and "optimizer_state_dict" in saved
+    if wants_optimizer and reparametrized_std(saved.get("actor_state_dict", {}), self.alg.get_policy()):
+      raise CheckpointError(
+        f"{path}: its actor's std was trained unbounded and this run bounds it (agent.max_noise_std), so its "
+        f"optimizer state does not fit: continue with init={Path(path).parent} (fresh optimizer), or resume with "
+        f"agent.max_noise_std=None")
     try:
       resumed = self.alg.load(saved, load_cfg, strict)
     except (KeyError, RuntimeError) as err:
