@@ -12,6 +12,7 @@ import torch
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.mdp import state, tracking
 from coordex.train.runner import train
+from reset_forward_check import assert_kinematics_reset_observes_as_full_forward
 
 CLIPS = Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab"
 FILES = tuple(str(p) for p in sorted(CLIPS.glob("*.npz"))[:2])
@@ -93,26 +94,7 @@ def test_body_tracking_trains_end_to_end_on_the_cpu(tmp_path):
 
 
 def test_the_kinematics_pass_after_a_reset_observes_what_a_full_forward_observes():
-  # BodyTracking runs only kinematics after resets (sim.reset_forward): every observation it reads
-  # of the written state must come out as after MuJoCo's full forward.
-  cfg = _cfg(num_envs=4)
-  assert cfg.sim.reset_forward == "kinematics"
-  env = ManagerBasedRlEnv(cfg)
-  env.reset(seed=4)
-  gen = torch.Generator().manual_seed(0)
-  for _ in range(5):
-    env.step(0.3 * torch.randn(4, env.action_manager.action_dim, generator=gen))
-  ids = torch.tensor([1, 3])
-  env._reset_idx(ids, forward=False)
-
-  def critic() -> torch.Tensor:  # the critic's group carries no noise; it holds every actor term too
-    env.state_cache.clear()
-    return env.observation_manager.compute_group("critic").clone()
-
-  stale = critic()
-  env.sim.forward_kinematics()
-  kinematics = critic()
-  env.sim.forward()
-  full = critic()
-  torch.testing.assert_close(kinematics, full, atol=1e-5, rtol=0)
-  assert (stale[ids] - full[ids]).abs().amax(dim=1).min() > 1e-2  # the reset worlds did need it
+  # BodyTracking runs only kinematics after resets (sim.reset_forward): every observation it reads of
+  # the written state must come out as after MuJoCo's full forward; the critic's
+  # group carries no noise and holds every actor term.
+  assert_kinematics_reset_observes_as_full_forward(ManagerBasedRlEnv(_cfg(num_envs=4)), torch.tensor([1, 3]))

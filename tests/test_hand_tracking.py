@@ -15,6 +15,7 @@ from coordex.mdp import hand_tracking as hand
 from coordex.train.runner import train
 from coordex_tasks.tracking_hand.hand_library import build_hand_library
 from coordex_tasks.tracking_hand.hand_tracking_env_cfg import KEYPOINTS
+from reset_forward_check import assert_kinematics_reset_observes_as_full_forward
 
 DEMO = sorted((Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab").glob("*.npz"))[0]
 
@@ -153,25 +154,6 @@ def test_videos_draw_the_reference_as_a_ghost_on_the_hand(library):
 
 def test_the_kinematics_pass_after_a_reset_observes_what_a_full_forward_observes(library):
   # HandTracking runs only kinematics after resets (sim.reset_forward): every observation it reads of
-  # the written state must come out as after MuJoCo's full forward.
-  cfg = _cfg(library, num_envs=4)
-  assert cfg.sim.reset_forward == "kinematics"
-  env = ManagerBasedRlEnv(cfg)
-  env.reset(seed=4)
-  gen = torch.Generator().manual_seed(0)
-  for _ in range(5):
-    env.step(0.3 * torch.randn(4, env.action_manager.action_dim, generator=gen))
-  ids = torch.tensor([0, 2])
-  env._reset_idx(ids, forward=False)
-
-  def critic() -> torch.Tensor:  # the critic's group is the actor's terms without noise, and more
-    env.state_cache.clear()
-    return env.observation_manager.compute_group("critic").clone()
-
-  stale = critic()
-  env.sim.forward_kinematics()
-  kinematics = critic()
-  env.sim.forward()
-  full = critic()
-  torch.testing.assert_close(kinematics, full, atol=1e-5, rtol=0)
-  assert (stale[ids] - full[ids]).abs().amax(dim=1).min() > 1e-2  # the reset worlds did need it
+  # the written state must come out as after MuJoCo's full forward; the critic's
+  # group is the actor's terms without noise, and more.
+  assert_kinematics_reset_observes_as_full_forward(ManagerBasedRlEnv(_cfg(library, num_envs=4)), torch.tensor([0, 2]))
