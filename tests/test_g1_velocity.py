@@ -170,14 +170,14 @@ def test_observations_see_the_velocity_a_push_just_set():
 
 
 def test_skipping_the_forward_after_resets_leaves_observations_unchanged():
-  # G1Velocity turns forward_on_reset off because its observations read only qpos/qvel; this
+  # G1Velocity turns the reset forward off (sim.reset_forward="none") because its observations read only qpos/qvel; this
   # checks that claim: with and without the forward, reset worlds observe the same values.
   observations = []
-  for forward in (True, False):
+  for forward in ("full", "none"):
     torch.manual_seed(3)
     cfg = _small_cfg()
     cfg.seed = 3
-    cfg.sim.forward_on_reset = forward
+    cfg.sim.reset_forward = forward
     env = ManagerBasedRlEnv(cfg)
     env.sim.qvel[0, 0] = float("nan")  # world 0 blows up and is reset in the next step
     obs, *_ = env.step(_zero_action(env))

@@ -54,7 +54,7 @@ def env() -> ManagerBasedRlEnv:
   cfg.events = Events(**{name: None for name in ("link_mass", "torso_com", "pd_gains", "encoder_offset",
                                                   "foot_friction", "push_robot", "reset_base", "reset_joints")})
   cfg.terminations = Terminations()
-  cfg.sim.forward_on_reset = True  # the tracking terms read body poses right after a reset
+  cfg.sim.reset_forward = "full"  # the tracking terms read body poses right after a reset
   return ManagerBasedRlEnv(cfg)
 
 

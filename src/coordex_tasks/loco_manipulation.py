@@ -113,7 +113,7 @@ def with_hand_object(terms, hand_object: HandObjectCfg):
 def grasp_task_sim() -> SimCfg:
   # Observations read site and body poses right after a reset: the forward stays on. A grasp on the
   # walking robot needs more constraint rows than the standing robot's estimate.
-  return grasp_sim_cfg(forward_on_reset=True, nconmax=96, njmax=384)
+  return grasp_sim_cfg(reset_forward="full", nconmax=96, njmax=384)
 
 
 def residual_agent(experiment_name: str) -> PpoRunnerCfg:

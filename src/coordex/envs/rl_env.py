@@ -207,7 +207,7 @@ class ManagerBasedRlEnv(gym.Env):
   def _reset_idx(self, env_ids: torch.Tensor, forward: bool = True) -> dict[str, torch.Tensor]:
     """Reset the worlds env_ids; returns the episode logs of the episodes that ended there.
 
-    The forward (`sim.forward_on_reset`) comes after every manager's reset, so those must not read
+    The forward (`sim.reset_forward`) comes after every manager's reset, so those must not read
     kinematics (they clear buffers and draw commands); observations after the reset see fresh ones.
     """
     self.state_cache.clear()
@@ -233,13 +233,11 @@ class ManagerBasedRlEnv(gym.Env):
     return log
 
   def _forward_after_reset(self) -> None:
-    """The forward `sim.forward_on_reset` and `sim.reset_forward` ask for (over all worlds)."""
-    if not self.cfg.sim.forward_on_reset:
-      return
-    if self.cfg.sim.reset_forward == "kinematics":
-      self.sim.forward_kinematics()
-    else:
+    """The forward `sim.reset_forward` asks for (over all worlds)."""
+    if self.cfg.sim.reset_forward == "full":
       self.sim.forward()
+    elif self.cfg.sim.reset_forward == "kinematics":
+      self.sim.forward_kinematics()
 
   def _count_faults(self, nonfinite: torch.Tensor, overflow: torch.Tensor) -> None:
     counts = torch.stack([nonfinite.sum(), overflow.sum()])

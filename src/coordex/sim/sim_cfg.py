@@ -31,17 +31,16 @@ class SimCfg:
   """Model fields given one copy per world, so events can randomize them (e.g. geom_friction)."""
   use_graph: bool = True
   """Capture the control step (all substeps) once and replay it (CUDA graph; also on Warp's cpu device)."""
-  forward_on_reset: bool = True
-  """Run forward after resets so kinematics and sensors of reset worlds are fresh for the next
-  observation. A full forward over all worlds costs about a fifth of a control step; tasks whose
-  observations read only qpos/qvel (and commands, actions) can turn it off."""
   reset_forward: str = "full"
-  """Which forward runs after resets (with forward_on_reset): "full", MuJoCo's forward, so everything
-  agrees with the written state; or "kinematics", only the poses of bodies, sites and geoms and the
-  body velocities (kinematics, com_pos, com_vel), which is all that pose and velocity observations
-  read, at a fraction of the cost. With "kinematics", contacts, sensors and constraint forces are not
-  recomputed for the written state until the next control step (and a reset of world 0 clears the
-  contact list MuJoCo-Warp shares across worlds): only for tasks whose observations read none of them."""
+  """What runs over all worlds after resets, so that the next observation sees the written state:
+  - "full": MuJoCo's forward, so everything agrees with it (about a fifth of a control step);
+  - "kinematics": only the poses of bodies, sites and geoms and the body velocities (kinematics,
+    com_pos, com_vel), which is all that pose and velocity observations read, at a fraction of the
+    cost. Contacts, sensors and constraint forces are not recomputed for the written state until the
+    next control step (and a reset of world 0 clears the contact list MuJoCo-Warp shares across
+    worlds): only for tasks whose observations read none of them;
+  - "none": nothing, for tasks whose observations read only qpos/qvel, commands and actions; reset
+    worlds keep the previous episode's kinematics, sensors and contacts until the next step."""
 
   def __post_init__(self) -> None:
     if self.timestep <= 0:
@@ -50,7 +49,7 @@ class SimCfg:
       ("integrator", ("euler", "implicit", "implicitfast")),
       ("solver", ("newton", "cg")),
       ("cone", ("pyramidal", "elliptic")),
-      ("reset_forward", ("full", "kinematics")),
+      ("reset_forward", ("full", "kinematics", "none")),
     ):
       value = getattr(self, name)
       if value not in allowed:

@@ -84,7 +84,7 @@ def _actuators(model: mujoco.MjModel) -> list[dict[str, Any]]:
 
 def onnx_module(policy: torch.nn.Module) -> torch.nn.Module:
   """The policy's exportable form (its `as_onnx()`) on the cpu, in eval mode. rsl-rl 5.5.1's MLPModel
-  requires the `verbose` argument that 5.5.0 and 5.5.2 default or do not have."""
+  requires a `verbose` argument that 5.5.2's does not take."""
   takes_verbose = "verbose" in inspect.signature(policy.as_onnx).parameters
   module = policy.as_onnx(verbose=False) if takes_verbose else policy.as_onnx()
   return module.to("cpu").eval()

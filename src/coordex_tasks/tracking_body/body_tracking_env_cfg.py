@@ -185,8 +185,7 @@ class BodyTrackingEvents:
 def _body_tracking_sim() -> SimCfg:
   # Tracking terms read body poses and velocities right after a reset, and nothing else the forward
   # computes (no contact or sensor observation): kinematics suffice (tests/test_body_tracking.py).
-  return grasp_sim_cfg(per_world_fields=("geom_friction", "body_ipos"), forward_on_reset=True,
-                       reset_forward="kinematics")
+  return grasp_sim_cfg(per_world_fields=("geom_friction", "body_ipos"), reset_forward="kinematics")
 
 
 def body_tracking_agent() -> PpoRunnerCfg:

@@ -228,7 +228,7 @@ def hand_tracking_metrics(hand_spec: HandSpec) -> HandTrackingMetrics:
 def _hand_tracking_sim() -> SimCfg:
   # Finger-on-finger contacts only; keypoint terms read poses and velocities right after a reset, and
   # nothing else the forward computes: kinematics suffice (tests/test_hand_tracking.py).
-  return grasp_sim_cfg(nconmax=32, njmax=128, forward_on_reset=True, reset_forward="kinematics")
+  return grasp_sim_cfg(nconmax=32, njmax=128, reset_forward="kinematics")
 
 
 def _hand_tracking_agent(experiment_name: str = "hand_tracking") -> PpoRunnerCfg:

@@ -150,7 +150,7 @@ class G1WujiVelocityMetrics:
 def _g1_wuji_velocity_sim() -> SimCfg:
   return grasp_sim_cfg(
     per_world_fields=("geom_friction", "body_mass", "body_ipos", "actuator_gainprm", "actuator_biasprm"),
-    forward_on_reset=False,  # observations read qpos/qvel, commands and actions only
+    reset_forward="none",  # observations read qpos/qvel, commands and actions only
   )
 
 

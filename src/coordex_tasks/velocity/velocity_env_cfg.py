@@ -156,7 +156,7 @@ def _g1_velocity_sim() -> SimCfg:
     timestep=1 / 240, iterations=10, ls_iterations=20, nconmax=64, njmax=4 * 64 + 29,
     per_world_fields=("geom_friction",),
     # Every observation term reads qpos/qvel, commands or actions only: no kinematics after a reset.
-    forward_on_reset=False,
+    reset_forward="none",
   )
 
 
