@@ -53,6 +53,9 @@ def test_a_plain_gaussian_checkpoint_loads_with_its_std_kept_inside_the_bound():
     plain.std_param[0] = float("nan")
   with pytest.raises(RuntimeError, match="std_param: a plain Gaussian's std must be finite"):
     BoundedGaussianDistribution(5).load_state_dict(plain.state_dict())
+  both = {**dist.state_dict(), "std_param": torch.full((5,), 0.2)}  # which std would it be? neither is guessed
+  with pytest.raises(RuntimeError, match="std_param and std_logit: .* not both"):
+    BoundedGaussianDistribution(5).load_state_dict(both)
 
 
 def test_a_checkpoint_made_under_another_bound_keeps_its_std():

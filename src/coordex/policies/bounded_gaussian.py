@@ -46,7 +46,10 @@ class BoundedGaussianDistribution(GaussianDistribution):
   def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs) -> None:
     plain = state_dict.pop(prefix + "std_param", None)
     saved_max = state_dict.get(prefix + "max_std")
-    if plain is not None and prefix + "std_logit" not in state_dict:
+    if plain is not None and prefix + "std_logit" in state_dict:
+      raise RuntimeError(f"{prefix}std_param and {prefix}std_logit: a checkpoint holds a plain Gaussian's std "
+                         "or a bounded one's logit, not both")
+    if plain is not None:
       if not torch.isfinite(plain).all():
         raise RuntimeError(f"{prefix}std_param: a plain Gaussian's std must be finite, got {plain.tolist()}")
       state_dict[prefix + "std_logit"] = self._logit(plain.to(self.max_std))
