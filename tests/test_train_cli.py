@@ -75,7 +75,16 @@ def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):
   # One iteration of training cannot balance the pole yet: most episodes end with it fallen.
   assert result["failure_rate"] > 0.5 and result["mean_length_s"] <= 2.0 + 1e-6
   assert "pole_angle" in result["metrics"]
-  assert "failure rate" in capsys.readouterr().out
+  # what each reward term gave adds up to the return: alive pays 1 x dt on every step but the failing
+  # one, which costs 2 x dt
+  dt = 2 / 120
+  terms = result["reward_terms"]
+  assert set(terms) == {"alive", "terminating", "pole_upright", "cart_vel"}
+  assert abs(sum(terms.values()) - result["mean_return"]) < 1e-4
+  assert abs(terms["alive"] - (result["mean_length_s"] - dt * result["failure_rate"])) < 1e-4
+  assert abs(terms["terminating"] + 2.0 * dt * result["failure_rate"]) < 1e-4
+  out = capsys.readouterr().out
+  assert "failure rate" in out and "return by reward term" in out
 
 
 def test_a_time_budget_ends_the_slice_with_a_checkpoint_to_resume_from(tmp_path: Path, capsys):

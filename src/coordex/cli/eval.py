@@ -3,7 +3,8 @@ coordex-eval task=NAME [episodes=1000] [key=value ...]      (no policy: zero act
 
 Runs the policy (mean action) until that many episodes have ended and prints the failure and
 success rates, mean return, the share of episodes each termination ended, and every per-episode
-metric the task logs (e.g. base_velocity/error_vel_xy). A task's binned profiles (e.g. WalkGrab's
+metric the task logs (e.g. base_velocity/error_vel_xy), then what each reward term gave per episode
+(they add up to the mean return; the json's reward_terms). A task's binned profiles (e.g. WalkGrab's
 velocity against the distance to the bottle) go into the json and, with plots=DIR, into
 DIR/<profile>.png. Given a
 task and no checkpoint, every action is zero: through a frozen-prior latent action that is the
@@ -60,6 +61,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  ended by {key:<31} {value:.4f}")
   for key, value in result.metrics.items():
     print(f"  {key:<40} {value:.4f}")
+  if result.reward_terms:
+    print("  return by reward term (per episode):")
+    for key, value in sorted(result.reward_terms.items(), key=lambda kv: -abs(kv[1])):
+      print(f"    {key:<38} {value:10.3f}")
   if result.clips:
     rated = {name: c for name, c in result.clips.items() if c["completion"] is not None}
     print(f"  clips tracked {len(rated)} of {len(result.clips)}", end="")

@@ -1,4 +1,5 @@
-"""Evaluate a trained policy over many episodes: returns, failure rate and every logged metric.
+"""Evaluate a trained policy over many episodes: returns (and what each reward term gave), failure rate
+and every logged metric.
 
 Metrics come from what the env logs as episodes end (`Metrics/...`, e.g. the velocity command's
 tracking error; `Episode_Termination/...`, the share of episodes each termination ended): each is
@@ -40,6 +41,9 @@ class EvalResult:
   mean_length_s: float
   metrics: dict[str, float] = field(default_factory=dict)
   """Per-episode means of the env's Metrics/ logs."""
+  reward_terms: dict[str, float] = field(default_factory=dict)
+  """Per-episode mean return of each reward term (weight x value x dt summed over the episode); they add
+  up to mean_return."""
   terminations: dict[str, float] = field(default_factory=dict)
   """Share of the episodes that each termination term ended (several may end one episode)."""
   profiles: dict[str, dict] = field(default_factory=dict)
@@ -111,7 +115,7 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
       lengths += ((lengths_before[done] + 1).float() * env.step_dt).tolist()
       running[done] = 0.0
       for key, value in extras["log"].items():
-        if key.startswith(("Metrics/", "Episode_Termination/")):
+        if key.startswith(("Metrics/", "Episode_Termination/", "Episode_Reward/")):
           weighted[key] = weighted.get(key, 0.0) + float(value) * count
       if len(returns) >= episodes:
         break
@@ -126,6 +130,9 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   return EvalResult(
     episodes=n, failure_rate=failures / n, success_rate=success_rate, mean_return=sum(returns) / n,
     mean_length_s=sum(lengths) / n, metrics=metrics,
+    # Episode_Reward/ logs each term's episode sum per second of the episode limit
+    reward_terms={k.removeprefix("Episode_Reward/"): total / n * env.max_episode_length_s
+                  for k, total in weighted.items() if k.startswith("Episode_Reward/")},
     terminations={k.removeprefix("Episode_Termination/"): total / n for k, total in weighted.items()
                   if k.startswith("Episode_Termination/")},
     profiles=profiles.results(),
