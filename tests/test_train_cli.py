@@ -155,3 +155,24 @@ def test_leg_controller_trains_from_the_g1_policy_on_the_cpu(tmp_path: Path, cap
   assert saved["actor_state_dict"]["mlp.0.weight"].shape == shipped["actor_state_dict"]["mlp.0.weight"].shape
   with pytest.raises(SystemExit, match="init=.*differ"):
     train_cli.main(["task=Cartpole", f"init={policies / 'g1_velocity'}", f"log_root={tmp_path}", *FAST])
+
+
+def test_a_run_started_with_init_begins_at_a_small_learning_rate(tmp_path: Path, capsys):
+  """A fresh Adam moves every weight by about the learning rate on its first steps, which undoes a trained
+  policy at 1e-3: an init= run begins the adaptive schedule at agent.init_learning_rate instead."""
+  train_cli.main(["task=Cartpole", f"log_root={tmp_path / 'a'}", "agent.max_iterations=3", "onnx=false", *FAST])
+  source = _run_dir(tmp_path / "a")
+  start = read_checkpoint(source / "model_2.pt")["actor_state_dict"]["mlp.0.weight"]
+
+  def first_update_moves(name: str, *extra: str) -> float:
+    train_cli.main(["task=Cartpole", f"init={source}", f"log_root={tmp_path / name}", "agent.max_iterations=1",
+                    "onnx=false", *FAST, *extra])
+    after = torch.load(_run_dir(tmp_path / name) / "model_0.pt", weights_only=False)["actor_state_dict"]["mlp.0.weight"]
+    return float((after - start).abs().max())
+
+  small = first_update_moves("b")
+  assert "the adaptive learning rate at 1e-05 (agent.init_learning_rate)" in capsys.readouterr().out
+  full = first_update_moves("c", "agent.init_learning_rate=None")
+  # The schedule raises the rate within the update as far as the KL allows; the first steps, where a
+  # fresh Adam moves every weight by the rate whatever the gradient, stay small (measured: 8x less).
+  assert 0 < small and full > 4 * small

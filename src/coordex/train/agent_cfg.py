@@ -147,6 +147,12 @@ class PpoRunnerCfg:
   max_noise_std: float | None = None
   """Upper bound of that standard deviation (coordex.policies.bounded_gaussian, a smooth bound that the std
   can leave again); None: unbounded, rsl-rl's GaussianDistribution."""
+  init_learning_rate: float | None = 1e-5
+  """Where the adaptive learning rate of a run started with init= begins; the schedule raises it as far as
+  the KL allows. Its optimizer starts fresh, and a fresh Adam moves every weight by about the learning
+  rate on its first steps: at 1e-3, one update made a finished body teacher fail 98% of its episodes
+  (23% before), at 1e-5 three updates kept it at 25%. None: algorithm.learning_rate. Unused with the
+  fixed schedule."""
   actor: MlpCfg | CoordinatedActorCfg = field(default_factory=MlpCfg)
   """The actor model: an MLP, or the coordinated residual actor of the downstream tasks."""
   critic: MlpCfg = field(default_factory=MlpCfg)
@@ -160,6 +166,8 @@ class PpoRunnerCfg:
     """Refuse settings rsl-rl would fail on only once the env is built (or would train nonsense with)."""
     _check_runner(self)
     _check_positive("agent.init_noise_std", self.init_noise_std)
+    if self.init_learning_rate is not None:
+      _check_positive("agent.init_learning_rate", self.init_learning_rate)
     if self.max_noise_std is not None:
       _require(self.max_noise_std > self.init_noise_std, "agent.max_noise_std", self.max_noise_std,
                f"must exceed agent.init_noise_std={self.init_noise_std}, or be None for no bound")

@@ -176,7 +176,7 @@ def _removed_if_setup_fails(run_dir: Path | None):
     raise
 
 
-def _init_weights(runner: CoordexRunner, init: Path, checkpoint: Path, info: dict) -> None:
+def _init_weights(runner: CoordexRunner, init: Path, checkpoint: Path, info: dict, learning_rate: float | None) -> None:
   saved = read_checkpoint(checkpoint, runner.device)
   critic = "critic_state_dict" in saved  # a finished stage may ship its actor alone
   try:
@@ -184,7 +184,13 @@ def _init_weights(runner: CoordexRunner, init: Path, checkpoint: Path, info: dic
   except (KeyError, RuntimeError) as err:
     raise IncompatibleInit(f"init={init}: {checkpoint} does not fit this run's actor and critic ({err})") from None
   loaded = "actor and critic" if critic else "actor (the checkpoint holds no critic: it starts fresh)"
-  print(f"initialized {loaded} from {checkpoint} ({info['task']}); optimizer and iterations start fresh")
+  lr = ""
+  if learning_rate is not None and runner.alg.schedule == "adaptive" and runner.alg.desired_kl is not None:
+    runner.alg.learning_rate = learning_rate
+    for group in runner.alg.optimizer.param_groups:
+      group["lr"] = learning_rate
+    lr = f", the adaptive learning rate at {learning_rate:g} (agent.init_learning_rate)"
+  print(f"initialized {loaded} from {checkpoint} ({info['task']}); optimizer and iterations start fresh{lr}")
 
 
 def _load_teacher(runner: CoordexRunner, agent: DistillationRunnerCfg, obs_dims: dict[str, int], action_dim: int) -> None:
@@ -284,7 +290,7 @@ def train(
       runner.current_learning_iteration += 1
       print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
     if init_from is not None:
-      _init_weights(runner, init, *init_from)
+      _init_weights(runner, init, *init_from, learning_rate=cfg.agent.init_learning_rate)
     if distilling and checkpoint is None:  # a resumed distillation run has its teacher in the checkpoint
       _load_teacher(runner, cfg.agent, obs_dims, vec_env.num_actions)
   first_it = runner.current_learning_iteration
