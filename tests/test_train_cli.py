@@ -10,6 +10,7 @@ import torch
 
 from coordex.cli import play as play_cli
 from coordex.cli import train as train_cli
+from coordex.envs import make_task_cfg
 from coordex.train.compact import read_checkpoint
 
 FAST = ["scene.num_envs=8", "agent.num_steps_per_env=8", "agent.save_interval=2", "device=cpu"]
@@ -77,7 +78,8 @@ def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):
   assert "pole_angle" in result["metrics"]
   # what each reward term gave adds up to the return: alive pays 1 x dt on every step but the failing
   # one, which costs 2 x dt
-  dt = 2 / 120
+  cartpole = make_task_cfg("Cartpole")
+  dt = cartpole.sim.timestep * cartpole.decimation
   terms = result["reward_terms"]
   assert set(terms) == {"alive", "terminating", "pole_upright", "cart_vel"}
   assert abs(sum(terms.values()) - result["mean_return"]) < 1e-4

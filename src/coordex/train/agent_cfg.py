@@ -150,7 +150,7 @@ class PpoRunnerCfg:
   init_learning_rate: float | None = 1e-5
   """Where the adaptive learning rate of a run started with init= begins; the schedule raises it as far as
   the KL allows. Its optimizer starts fresh, and a fresh Adam moves every weight by about the learning
-  rate on its first steps: at 1e-3, one update made a finished body teacher fail 98% of its episodes
+  rate on its first steps: at 1e-3, one update made a finished body teacher fail 94% of its episodes
   (23% before), at 1e-5 three updates kept it at 25%. None: algorithm.learning_rate. Unused with the
   fixed schedule."""
   actor: MlpCfg | CoordinatedActorCfg = field(default_factory=MlpCfg)
