@@ -13,6 +13,7 @@ import torch
 
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.sim.tensor_graph import TensorGraph
+from coordex.train.overrides import apply_overrides
 from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
 DEVICE = os.environ.get("COORDEX_TEST_DEVICE", "cpu")
@@ -22,8 +23,8 @@ NUM_ENVS = 64
 DEMO = sorted((Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab").glob("*.npz"))[0]
 
 
-def make_env(task: str = "G1Velocity") -> ManagerBasedRlEnv:
-  cfg = make_task_cfg(task)
+def make_env(task: str = "G1Velocity", overrides: tuple[str, ...] = ()) -> ManagerBasedRlEnv:
+  cfg = apply_overrides(make_task_cfg(task), list(overrides))
   cfg.scene.num_envs = NUM_ENVS
   cfg.device = DEVICE
   cfg.capture_managers = True
@@ -119,9 +120,12 @@ def test_nan_in_one_world_is_caught_inside_the_captured_step():
   assert extras["log"]["Sim/nonfinite_worlds"] == 1.0
 
 
-@pytest.mark.parametrize("task", ["G1Velocity", "BodyTracking"])
-def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(task):
-  env = make_env(task)
+@pytest.mark.parametrize(("task", "overrides"), [
+  ("G1Velocity", ()), ("BodyTracking", ()),
+  ("WalkGrab", ("events.demo_start.share=0.5",)),  # half the resets from demonstration frames
+])
+def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(task, overrides):
+  env = make_env(task, overrides)
   zeros = torch.zeros(NUM_ENVS, env.action_manager.action_dim, device=DEVICE)
   for _ in range(10):
     env.step(zeros)

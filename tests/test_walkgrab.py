@@ -121,6 +121,38 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   assert float(rewards["hand_bottle_distance"][1]) < 0.5 * 50.0 * env.step_dt  # the grasp half is gone
 
 
+def test_demonstration_starts_write_recorded_frames_of_their_window_and_evaluation_turns_them_off(tiny_priors):
+  cfg = apply_overrides(make_task_cfg("WalkGrab"), _overrides(tiny_priors, num_envs=6) + [
+    "events.demo_start.share=1.0", "events.demo_start.window_s=[1.0,0.5]"])
+  env = ManagerBasedRlEnv(cfg)
+  env.reset()
+  lib = next(t for t in env.event_manager.terms["reset"] if t.name == "demo_start")._instance.lib
+  robot, bottle = env.scene["robot"], env.scene["bottle"]
+  q = env.sim.qpos[:, robot.joint_qpos_adr]
+  rows = torch.cdist(q.double(), lib.joint_pos.double()).argmin(dim=1)
+  a, b = robot.root_qpos_adr, bottle.root_qpos_adr
+  # Exactly the recorded frame: robot joints and root, and the bottle with it.
+  assert torch.equal(q, lib.joint_pos[rows])
+  assert torch.equal(env.sim.qpos[:, a : a + 7], torch.cat([lib.root_pos[rows], lib.root_quat[rows]], dim=1))
+  table = lib.objects["bottle"]
+  assert torch.equal(env.sim.qpos[:, b : b + 3], table["root_pos"][rows])
+  assert torch.equal(env.sim.qvel[:, robot.joint_dof_adr], lib.joint_vel[rows])
+  # ... from 1.0 to 0.5 s before its clip's end, not the default start 2.7-3.0 m before the bottle.
+  clip = torch.searchsorted(lib.clip_start, rows, right=True) - 1
+  before_end = (lib.clip_length[clip] - 1 - (rows - lib.clip_start[clip])).float() / 60.0
+  assert bool(((before_end >= 0.5 - 1e-6) & (before_end <= 1.0 + 1e-6)).all()), before_end
+  assert bool((env.sim.qpos[:, a] > 1.0).all())
+  # Evaluation starts every episode the default way.
+  evaluated = apply_overrides(cfg, list(cfg.eval_overrides))
+  assert evaluated.events.demo_start.share == 0.0
+  off = ManagerBasedRlEnv(apply_overrides(evaluated, ["scene.num_envs=2"]))
+  off.reset()
+  assert next(t for t in off.event_manager.terms["reset"] if t.name == "demo_start")._instance.lib is None
+  assert bool((off.sim.qpos[:, a] < -0.6).all())
+  with pytest.raises(ValueError, match=r"share=1.5 must be a probability"):
+    apply_overrides(cfg, ["events.demo_start.share=1.5"])
+
+
 def test_holding_the_bottle_at_its_spot_is_not_yet_success(env):
   """The success line is 0.5 m past the bottle's spot: a robot that grasps and stops there has not succeeded."""
   clip = load_clip(CLIP)

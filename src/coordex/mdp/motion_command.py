@@ -24,6 +24,7 @@ from typing import Any
 import torch
 
 from coordex.managers.command_manager import CommandTerm, CommandTermCfg
+from coordex.mdp.clip_reset import write_clip_state
 from coordex.mdp.events import _POSE_KEYS, _uniform
 from coordex.motion.clip import MotionFormatError
 from coordex.motion.library import MotionLibrary, motion_files
@@ -294,6 +295,8 @@ def reset_to_motion(
   # state written here (BeyondMimic's order, which rewards score the step against).
   term.frame[env_ids] = torch.minimum(frame + 1, lib.clip_length[clip] - 1)
   n = env_ids.numel()
+  # The recorded state first (objects included), then the robot's perturbed root and joints over it.
+  write_clip_state(env, env_ids, lib, rows, entity=term.cfg.entity)
   qpos, qvel = env.sim.qpos, env.sim.qvel
   pose = _uniform(pose_range or {}, _POSE_KEYS, n, env.device)
   vel = _uniform(velocity_range or {}, _POSE_KEYS, n, env.device)
@@ -315,15 +318,3 @@ def reset_to_motion(
   limited = limits[:, 1] > limits[:, 0]
   q = torch.where(limited, torch.maximum(torch.minimum(q, soft_high), soft_low), q)
   qpos[env_ids[:, None], ent.joint_qpos_adr] = q
-  qvel[env_ids[:, None], ent.joint_dof_adr] = lib.joint_vel[rows]
-  for name, table in lib.objects.items():
-    obj = env.scene[name]
-    if obj.joint_qpos_adr.numel():
-      qpos[env_ids[:, None], obj.joint_qpos_adr] = table["joint_pos"][rows]
-      qvel[env_ids[:, None], obj.joint_dof_adr] = table["joint_vel"][rows]
-    if "root_pos" in table:
-      oa, od = obj.root_qpos_adr, obj.root_dof_adr
-      qpos[env_ids, oa : oa + 3] = table["root_pos"][rows]
-      qpos[env_ids, oa + 3 : oa + 7] = table["root_quat"][rows]
-      qvel[env_ids, od : od + 3] = table["root_lin_vel"][rows]
-      qvel[env_ids, od + 3 : od + 6] = quat_apply(quat_conjugate(table["root_quat"][rows]), table["root_ang_vel"][rows])

@@ -83,6 +83,7 @@ from coordex.managers import (
 )
 from coordex.mdp import hand_object as ho
 from coordex.mdp import manipulation
+from coordex.mdp.clip_reset import ResetFromClipsCfg
 from coordex.mdp.hand_object import HandObjectCfg
 from coordex.mdp.latent_action import prior_mean
 from coordex.mdp.metrics import JointTargetRate, SucceededWithoutFall
@@ -271,6 +272,11 @@ class WalkGrabEvents:
   reset_bottle: EventTermCfg = term(EventTermCfg, func=mdp.reset_root_state_uniform, mode="reset",
                                     params={"entity": "bottle", "pose_range": {"x": (-0.08, 0.08), "y": (-0.03, 0.0),
                                                                                "yaw": (-math.pi, math.pi)}})
+  demo_start: ResetFromClipsCfg = term(ResetFromClipsCfg, clips="demos/walkgrab", objects=("bottle",), share=0.0,
+                                       window_s=(3.5, 0.0))
+  """Off (share 0), as in the paper. `events.demo_start.share=0.3` starts that share of the training
+  episodes from the demonstrations' last 3.5 s, which hold the reach, the grasp, the lift and the carry
+  (the first grasp comes 2.5 s before a clip's end on average); evaluation turns it off (eval_overrides)."""
 
 
 @dataclass
@@ -323,6 +329,7 @@ class WalkGrabCfg(TaskCfg, task="WalkGrab"):
   profiles: WalkGrabProfiles = field(default_factory=WalkGrabProfiles)
   agent: PpoRunnerCfg = field(default_factory=walkgrab_agent)
   cpu_num_envs: int = 4
+  eval_overrides: tuple[str, ...] = ("events.demo_start.share=0.0",)
 
 
 # -- the Dex3-1 variant --------------------------------------------------------------------------------------

@@ -1,0 +1,126 @@
+"""Starting episodes from recorded clips: write a frame's robot and object state into the simulation.
+
+`write_clip_state` writes frames of a MotionLibrary exactly (root pose and velocity, joints, the
+objects'), for the worlds a mask selects. `reset_to_motion` (the tracking teachers' reference-state
+initialisation) and `ResetFromClips` (demonstration starts for a downstream task) both use it.
+
+`ResetFromClipsCfg` declares a reset event, after the task's own reset events: each resetting world
+starts, with probability `share`, from a frame drawn uniformly from the last `window_s` seconds of a
+uniformly drawn clip; the others keep the default reset. It is DeepMimic's reference-state
+initialisation from demonstrations (VIRAL's RSI, of which the paper's NoDemoRSI is the
+demonstration-free variant): a task whose policy has never found the grasp starts some episodes
+with the hand already closing on the object, so that the value of a grasp is learned before the
+policy can reach one from the start. Everything is tensor code without host reads, so it runs in the
+captured resets on CUDA.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from coordex.managers.event_manager import EventTermCfg
+from coordex.motion.library import MotionLibrary, motion_files
+from coordex.utils.math import quat_apply, quat_conjugate
+
+
+def _put(dst: torch.Tensor, env_ids: torch.Tensor, cols: torch.Tensor | slice, value: torch.Tensor,
+         where: torch.Tensor | None) -> None:
+  """dst[env_ids, cols] = value, only in the rows where `where` holds (all of them for None)."""
+  if isinstance(cols, slice):
+    old = dst[env_ids, cols]
+    dst[env_ids, cols] = value if where is None else torch.where(where[:, None], value, old)
+  else:
+    old = dst[env_ids[:, None], cols]
+    dst[env_ids[:, None], cols] = value if where is None else torch.where(where[:, None], value, old)
+
+
+def write_clip_state(env: Any, env_ids: torch.Tensor, lib: MotionLibrary, rows: torch.Tensor,
+                     where: torch.Tensor | None = None, entity: str = "robot") -> None:
+  """Write library rows `rows` (one per world of env_ids) into those worlds: the robot's root pose, root
+  velocity and joints, and the state of each of the library's objects, exactly as recorded. With
+  `where` ((n,) bool), only the worlds where it holds are written."""
+  qpos, qvel = env.sim.qpos, env.sim.qvel
+  ent = env.scene[entity]
+  a, d = ent.root_qpos_adr, ent.root_dof_adr
+  _put(qpos, env_ids, slice(a, a + 3), lib.root_pos[rows], where)
+  _put(qpos, env_ids, slice(a + 3, a + 7), lib.root_quat[rows], where)
+  _put(qvel, env_ids, slice(d, d + 3), lib.root_lin_vel[rows], where)
+  # MuJoCo's free-joint angular velocity is in the body frame; the clip stores it in the world frame.
+  _put(qvel, env_ids, slice(d + 3, d + 6), quat_apply(quat_conjugate(lib.root_quat[rows]), lib.root_ang_vel[rows]), where)
+  _put(qpos, env_ids, ent.joint_qpos_adr, lib.joint_pos[rows], where)
+  _put(qvel, env_ids, ent.joint_dof_adr, lib.joint_vel[rows], where)
+  for name, table in lib.objects.items():
+    obj = env.scene[name]
+    if obj.joint_qpos_adr.numel():
+      _put(qpos, env_ids, obj.joint_qpos_adr, table["joint_pos"][rows], where)
+      _put(qvel, env_ids, obj.joint_dof_adr, table["joint_vel"][rows], where)
+    if "root_pos" in table:
+      oa, od = obj.root_qpos_adr, obj.root_dof_adr
+      _put(qpos, env_ids, slice(oa, oa + 3), table["root_pos"][rows], where)
+      _put(qpos, env_ids, slice(oa + 3, oa + 7), table["root_quat"][rows], where)
+      _put(qvel, env_ids, slice(od, od + 3), table["root_lin_vel"][rows], where)
+      _put(qvel, env_ids, slice(od + 3, od + 6),
+           quat_apply(quat_conjugate(table["root_quat"][rows]), table["root_ang_vel"][rows]), where)
+
+
+class ResetFromClips:
+  """Reset event (`ResetFromClipsCfg`): a share of the resetting worlds starts from a frame of the clips."""
+
+  def __init__(self, env: Any, cfg: ResetFromClipsCfg):
+    self.cfg = cfg
+    self.lib: MotionLibrary | None = None
+    if cfg.share == 0.0:
+      return
+    fps = round(1.0 / env.step_dt)
+    self.lib = MotionLibrary(cfg.clips, env.scene, (), fps=fps, device=env.device, objects=tuple(cfg.objects))
+    last = self.lib.clip_length - 1
+    if cfg.window_s is None:
+      self.first, self.last = torch.zeros_like(last), last
+    else:
+      self.first = (last - round(cfg.window_s[0] * fps)).clamp(min=0)
+      self.last = (last - round(cfg.window_s[1] * fps)).clamp(min=0)
+
+  def __call__(self, env: Any, env_ids: torch.Tensor) -> None:
+    if self.lib is None:
+      return
+    n, lib = env_ids.numel(), self.lib
+    use = torch.rand(n, device=env.device) < self.cfg.share
+    clip = (torch.rand(n, device=env.device) * lib.num_clips).long().clamp(max=lib.num_clips - 1)
+    span = (self.last - self.first + 1)[clip]
+    frame = self.first[clip] + torch.minimum((torch.rand(n, device=env.device) * span).long(), span - 1)
+    write_clip_state(env, env_ids, lib, lib.clip_start[clip] + frame, where=use)
+
+
+@dataclass
+class ResetFromClipsCfg(EventTermCfg):
+  """Demonstration starts: declare after the task's own reset events, which it overwrites where it applies."""
+
+  func: Callable[..., Any] | type = ResetFromClips
+  mode: str = "reset"
+  clips: str = ""
+  """A folder or file of clips (paths relative to assets/ work, e.g. "demos/walkgrab")."""
+  objects: tuple[str, ...] = ()
+  """The clips' objects to write with the robot (each must be an entity of the scene)."""
+  share: float = 0.0
+  """Probability that a resetting world starts from a clip; 0 turns the term off (nothing is loaded)."""
+  window_s: tuple[float, float] | None = None
+  """(from, to): starts are drawn from `from` to `to` seconds before each clip's last frame; None: the whole clip."""
+
+  def __post_init__(self) -> None:
+    super().__post_init__()
+    if self.mode != "reset":
+      raise ValueError(f"ResetFromClipsCfg: mode={self.mode!r}; demonstration starts are a reset event (mode='reset')")
+    if not 0.0 <= self.share <= 1.0:
+      raise ValueError(f"ResetFromClipsCfg: share={self.share} must be a probability in [0, 1] (0 turns it off)")
+    if self.window_s is not None and not (len(self.window_s) == 2 and self.window_s[0] > self.window_s[1] >= 0.0):
+      raise ValueError(f"ResetFromClipsCfg: window_s={self.window_s} must be (from, to) seconds before a clip's end "
+                       "with from > to >= 0, e.g. (3.5, 0.0), or None for the whole clip")
+
+  def preflight(self) -> None:
+    """Before the env is built: the clips exist (when the term is on)."""
+    if self.share > 0.0:
+      motion_files(self.clips)
