@@ -49,6 +49,34 @@ def test_demonstration_hand_clip_replays_the_palm_and_fingers(robot_scene, hand_
                              kin.body_pos_w[:, kin.body("right_finger2_link4")], atol=1e-4)
 
 
+def test_commanded_fingers_close_past_the_recorded_joints_on_the_bottle(robot_scene, tmp_path):
+  demo = load_clip(DEMO)
+  (recorded,) = demonstration_hand_clips(DEMO, speeds=(1.0,), scene=robot_scene)
+  (commanded,) = demonstration_hand_clips(DEMO, speeds=(1.0,), scene=robot_scene, fingers="commanded")
+  np.testing.assert_array_equal(commanded.robot.root.pos, recorded.robot.root.pos)  # the palm is unchanged
+  q, target = recorded.robot.joint_pos, commanded.robot.joint_pos
+  open_, closed = WUJI.pose({}), WUJI.pose(WUJI.power_grasp)
+  np.testing.assert_allclose(target[0], open_, atol=1e-6)
+  np.testing.assert_allclose(target[-1], closed, atol=1e-6)  # the power grasp, held to the end
+  # The recorded hand stalls on the bottle well short of it: that gap is the grip.
+  assert float((target[-1] - q[-1]).mean()) > 0.2
+  # Closing starts with the recorded fingers' own closing (walking sways them only a little) and takes
+  # the clip's close_time.
+  _, recorded_closure = WUJI.closure(q)
+  _, commanded_closure = WUJI.closure(target)
+  start = int(np.argmax(commanded_closure > 1e-6))
+  assert recorded_closure[:start].max() < 0.05 and recorded_closure[start] < 0.06
+  assert recorded_closure[start + 5] > 0.2  # the recorded hand follows within a few frames
+  done = int(np.argmax(commanded_closure > 1 - 1e-6))
+  assert abs((done - start + 1) / demo.fps - demo.meta["operator"]["close_time"]) <= 1.0 / demo.fps
+  np.testing.assert_allclose(commanded.robot.joint_vel[1:-1], (target[2:] - target[:-2]) * 30.0, atol=1e-3)
+  with pytest.raises(SystemExit, match="fingers='measured': give one of recorded, commanded"):
+    demos_main([f"hand_library={tmp_path / 'x'}", "fingers=measured"])
+  openfridge = sorted((DEMO.parents[1] / "openfridge").glob("*.npz"))[0]
+  with pytest.raises(ValueError, match="no WalkGrab demonstration"):
+    demonstration_hand_clips(openfridge, speeds=(1.0,), scene=robot_scene, fingers="commanded")
+
+
 def test_retime_changes_length_and_scales_velocities(robot_scene):
   (hand,) = demonstration_hand_clips(DEMO, speeds=(1.0,), scene=robot_scene)
   slow = retime(hand, 0.5)

@@ -9,10 +9,9 @@ scored, not a policy tracking it. That answers whether the task's reward ranks a
 grasp above what a policy earns (compare `coordex-eval`'s per-term returns, per second).
 
 Clips store no actuator targets. Contact forces need them: a closed hand squeezes the object only
-through its servos' targets lying beyond the fingers' stalled joints. WalkGrab's operator closes
-the fingers linearly from the open pose to the power grasp over the clip's `close_time` (meta); the
-fingers' targets are rebuilt from that, starting the frame the recorded fingers first leave the open
-pose. Every other servo's target is its recorded joint position. Other tasks are refused (their
+through its servos' targets lying beyond the fingers' stalled joints. The fingers' targets are the
+operator's command rebuilt from the clip (`coordex_tasks.demos.walkgrab.commanded_fingers`); every
+other servo's target is its recorded joint position. Other tasks are refused (their
 operators' finger commands are not rebuilt here).
 
 The latent actions are zero throughout (action-rate terms pay 0), and a termination does not end
@@ -31,17 +30,6 @@ import torch
 from coordex.cli.args import build_task_cfg, split_args
 
 
-def _finger_targets(clip, robot, finger_cols, open_pose: np.ndarray, closed: np.ndarray) -> np.ndarray:
-  """(T, 20) finger servo targets of WalkGrab's operator, rebuilt from the recorded fingers and close_time."""
-  q = clip.robot.joint_pos[:, finger_cols]
-  left = np.abs(q - open_pose).max(axis=1) > 0.02
-  start = int(np.argmax(left)) - 1 if left.any() else len(q)
-  close = float(clip.meta["operator"]["close_time"])
-  t = (np.arange(len(q)) - start) / clip.fps
-  k = np.clip(t / close, 0.0, 1.0)[:, None]
-  return open_pose + k * (closed - open_pose)
-
-
 def main(argv: list[str]) -> None:
   opts, overrides = split_args(argv, {"task": None, "clips": None, "json": None}, usage=__doc__)
   if opts["task"] != "WalkGrab":
@@ -51,8 +39,8 @@ def main(argv: list[str]) -> None:
   from coordex.envs import ManagerBasedRlEnv
   from coordex.motion.library import MotionLibrary, motion_files
   from coordex.mdp.clip_reset import write_clip_state
-  from coordex_tasks.demos.common import finger_pose
-  from coordex_tasks.robots import WUJI_JOINT_NAMES, WUJI_POWER_GRASP
+  from coordex_tasks.demos.walkgrab import commanded_fingers
+  from coordex_tasks.robots import WUJI
 
   files = motion_files(opts["clips"])
   cfg = build_task_cfg(opts["task"], [f"scene.num_envs={len(files)}", "device=cpu", *overrides])
@@ -60,15 +48,13 @@ def main(argv: list[str]) -> None:
   env.reset()
   robot = env.scene["robot"]
   lib = MotionLibrary(files, env.scene, (), fps=round(1.0 / env.step_dt), device=env.device, objects=("bottle",))
-  fingers = [robot.joint_names.index(j) for j in WUJI_JOINT_NAMES]
-  open_pose = robot.nominal_joint_pos[fingers].cpu().numpy()
-  closed = finger_pose(WUJI_POWER_GRASP, open_pose)
+  fingers = [robot.joint_names.index(j) for j in WUJI.joint_names]
   n, T = lib.num_clips, int(lib.clip_length.max())
   targets = torch.zeros(n, T, len(robot.joint_names))
   for w, clip in enumerate(lib.clips):
     q = np.concatenate([clip.robot.joint_pos, np.repeat(clip.robot.joint_pos[-1:], T - clip.num_frames, 0)])
     targets[w] = torch.as_tensor(q)
-    f = _finger_targets(clip, robot, fingers, open_pose, closed)
+    f = commanded_fingers(clip)
     targets[w, : clip.num_frames, fingers] = torch.as_tensor(f, dtype=torch.float32)
     targets[w, clip.num_frames :, fingers] = torch.as_tensor(f[-1], dtype=torch.float32)
   actuators = robot.joint_actuators(list(range(len(robot.joint_names))))

@@ -1,6 +1,7 @@
 """coordex-demos task=NAME [num=50] [seed=0] [out=demos/NAME] [num_worlds=10] [device=cpu]
 coordex-demos play=FILE.npz [video=clip.mp4] [frames=strip.png]
 coordex-demos hand_library=OUT [hand=wuji|dex3] [source=demos/walkgrab] [seed=0] [synthetic=40]
+              [fingers=recorded|commanded]
 coordex-demos list
 
 Records demonstrations with the task's scripted operator: the leg controller walks on the operator's
@@ -11,6 +12,8 @@ command regenerates the same set. play renders a clip headless into an mp4 and/o
 hand_library writes a floating hand's motion library (palm and fingers of every demonstration at three
 speeds, plus synthetic grasp, release, pre-shape and pinch motions) into OUT: the WUJI hand's, or with
 hand=dex3 the Dex3-1's (the same palm motion on the G1 carrying it, the fingers retargeted by closure).
+fingers=commanded takes the demonstrations' fingers from the targets their operator commanded, not
+the recorded joints (a hand closed on the bottle stalls short of its target; that gap is the grip).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
   opts, _ = split_args(argv, {
     "task": None, "num": "50", "seed": "0", "out": None, "num_worlds": None, "device": "cpu",
     "play": None, "video": None, "frames": None, "hand_library": None, "hand": "wuji", "source": "demos/walkgrab",
-    "synthetic": "40",
+    "synthetic": "40", "fingers": "recorded",
   }, usage=USAGE, config_keys=False)
   given = {a.split("=", 1)[0] for a in argv}
   modes = [m for m in ("task", "play", "hand_library") if opts[m]]
@@ -49,7 +52,7 @@ def main(argv: list[str] | None = None) -> None:
     raise UsageError(f"give one of task=, play= and hand_library=, not {' and '.join(m + '=' for m in modes)}")
   mode = modes[0] if modes else "task"
   belongs = {"task": {"task", "num", "seed", "out", "num_worlds", "device"}, "play": {"play", "video", "frames"},
-             "hand_library": {"hand_library", "hand", "source", "seed", "synthetic"}}
+             "hand_library": {"hand_library", "hand", "source", "seed", "synthetic", "fingers"}}
   stray = sorted(given - belongs[mode])
   if stray:
     homes = {k: " or ".join(f"{m}=" for m in belongs if k in belongs[m]) for k in stray}
@@ -60,7 +63,8 @@ def main(argv: list[str] | None = None) -> None:
     _play(Path(opts["play"]), opts["video"], opts["frames"])
     return
   if opts["hand_library"]:
-    _hand_library(Path(opts["hand_library"]), opts["hand"], opts["source"], opts["seed"], opts["synthetic"])
+    _hand_library(Path(opts["hand_library"]), opts["hand"], opts["source"], opts["seed"], opts["synthetic"],
+                  opts["fingers"])
     return
   if not opts["task"]:
     raise UsageError(f"give task=NAME; tasks with demonstrations: {', '.join(list_demos())}")
@@ -94,11 +98,14 @@ def _new_clip_folder(option: str, text: str) -> Path:
   return out
 
 
-def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthetic_text: str) -> None:
+def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthetic_text: str, fingers: str) -> None:
   from coordex_tasks.robots import HANDS
+  from coordex_tasks.tracking_hand.hand_library import FINGERS
 
   if hand_name not in HANDS:
     raise UsageError(f"hand={hand_name!r}: give one of {', '.join(sorted(HANDS))}")
+  if fingers not in FINGERS:
+    raise UsageError(f"fingers={fingers!r}: give one of {', '.join(FINGERS)}")
   seed, synthetic = whole_number("seed", seed_text), whole_number("synthetic", synthetic_text)
   if synthetic < 0:
     raise UsageError(f"synthetic={synthetic}: must be 0 or more")
@@ -112,7 +119,10 @@ def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthe
     raise UsageError(f"source={source}: {err}") from None
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
-  summary = build_hand_library(source, out, seed=seed, synthetic=synthetic, hand=HANDS[hand_name])
+  try:
+    summary = build_hand_library(source, out, seed=seed, synthetic=synthetic, hand=HANDS[hand_name], fingers=fingers)
+  except ValueError as err:  # e.g. commanded fingers of demonstrations that are not WalkGrab's
+    raise UsageError(f"source={source}: {err}") from None
   print(f"{summary['clips']} {hand_name} hand clips ({summary['from_demonstrations']} from demonstrations, "
         f"{summary['synthetic']} synthetic), {summary['seconds']:.0f} s, in {out}")
 

@@ -61,8 +61,10 @@ class HandLibraryStage(Stage):
   """The demonstrations it is built from (`{demos}`)."""
   synthetic: int = 40
   seed: int = 0
+  fingers: str = "recorded"
+  """The demonstrations' finger joints as recorded, or the targets their operator commanded ("commanded")."""
   build: Callable[..., dict] | None = None
-  """build(source, out, seed=, synthetic=) -> summary with 'clips' and 'seconds' (the hand's library
+  """build(source, out, seed=, synthetic=, fingers=) -> summary with 'clips' and 'seconds' (the hand's library
   builder, given by the task's pipeline)."""
 
 
@@ -362,7 +364,8 @@ class Pipeline:
     if stage.build is None:
       raise PipelineError(f"stage {stage.name!r} has no library builder (HandLibraryStage.build)")
     out = self._fresh_folder(stage)
-    summary = stage.build(self.resolve(stage.source, stage.name), out, seed=stage.seed, synthetic=stage.synthetic)
+    summary = stage.build(self.resolve(stage.source, stage.name), out, seed=stage.seed, synthetic=stage.synthetic,
+                          fingers=stage.fingers)
     rec.artifact, rec.metric = str(out), f"{summary['clips']} clips, {summary['seconds']:.0f} s"
     return True
 

@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from coordex.motion.clip import MotionClip
 from coordex.motion.demo_cfg import DemoCfg
 from coordex.motion.operator import OperatorOutput
 from coordex.motion.recorder import DemoSettings
@@ -43,7 +44,7 @@ from coordex_tasks.demos.common import (
   yaw_quat,
 )
 from coordex_tasks.objects import BOTTLE_HEIGHT, BOTTLE_RADIUS, SIDE_TABLE_HEIGHT
-from coordex_tasks.robots import WUJI_PALM_SURFACE, WUJI_POWER_GRASP, WUJI_SIDE_GRASP_QUAT, g1_wuji_entity
+from coordex_tasks.robots import WUJI, WUJI_PALM_SURFACE, WUJI_POWER_GRASP, WUJI_SIDE_GRASP_QUAT, HandSpec, g1_wuji_entity
 from coordex_tasks.scenes import WalkGrabLayout, walkgrab_scene
 
 STAND, WALK, REACH, APPROACH, CLOSE, LIFT, CARRY, DONE, FAILED = range(9)
@@ -53,6 +54,36 @@ SUCCESS_X = 2.0
 SUCCESS_LIFT = 0.02
 GRASP_TIP_DISTANCE = 0.10
 CONTACT_FORCE = 1.0
+
+
+CLOSING = 0.1
+"""The recorded fingers' closure (0 open, 1 the power grasp) past which the operator is closing the hand;
+walking sways them by up to 0.04 of it before (the 20 shipped clips)."""
+
+
+def commanded_fingers(clip: MotionClip, hand: HandSpec = WUJI) -> np.ndarray:
+  """(T, J) the finger servo targets the operator commanded along a recorded WalkGrab clip, in `hand`'s
+  joint order: the open pose, from the frame before the recorded fingers first leave it a linear close
+  to the power grasp over the clip's `close_time` (meta), then the power grasp, held.
+
+  Clips store measured joints. A hand closed on the bottle stalls about 0.3 rad short of the power
+  grasp; that gap between target and joint is what presses the fingertips on the bottle."""
+  close_time = clip.meta.get("operator", {}).get("close_time")
+  if clip.meta.get("task") != "WalkGrab" or close_time is None:
+    raise ValueError(f"commanded fingers: the clip (meta task {clip.meta.get('task')!r}) is no WalkGrab "
+                     "demonstration with an operator close_time; give WalkGrab demonstrations (demos/walkgrab)")
+  names = list(clip.robot.joint_names)
+  missing = [j for j in hand.joint_names if j not in names]
+  if missing:
+    raise ValueError(f"commanded fingers: the clip's robot has no {hand.name} joints {missing[:3]}...")
+  q = clip.robot.joint_pos[:, [names.index(j) for j in hand.joint_names]]
+  open_, closed = hand.pose({}), hand.pose(hand.power_grasp)
+  _, closure = hand.closure(q)
+  closing = closure > CLOSING
+  frames = float(close_time) * clip.fps
+  start = int(np.argmax(closing)) - round(CLOSING * frames) - 1 if closing.any() else len(q)
+  k = np.clip((np.arange(len(q)) - start) / frames, 0.0, 1.0)[:, None]
+  return open_ + k * (closed - open_)
 
 
 @dataclasses.dataclass

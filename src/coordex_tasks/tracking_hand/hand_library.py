@@ -79,14 +79,36 @@ def _on_hand(clip: MotionClip, hand: HandSpec) -> MotionClip:
   return MotionClip(clip.fps, robot, {}, {**clip.meta, "fingers_retargeted_from": source.name})
 
 
+FINGERS = ("recorded", "commanded")
+
+
+def _with_commanded_fingers(clip: MotionClip) -> MotionClip:
+  """The clip with the recorded hand's finger joints replaced by the operator's commanded targets."""
+  from coordex_tasks.demos.walkgrab import commanded_fingers
+
+  source = recorded_hand(clip.robot.joint_names)
+  names = list(clip.robot.joint_names)
+  cols = [names.index(j) for j in source.joint_names]
+  q, v = clip.robot.joint_pos.copy(), clip.robot.joint_vel.copy()
+  q[:, cols] = commanded_fingers(clip, source)
+  v[:, cols] = np.gradient(q[:, cols], axis=0) * clip.fps
+  robot = EntityMotion(clip.robot.joint_names, q, v.astype(np.float32), clip.robot.root)
+  return MotionClip(clip.fps, robot, clip.objects, {**clip.meta, "fingers": "commanded"})
+
+
 def demonstration_hand_clips(source, speeds: tuple[float, ...], scene: Scene | None = None,
-                             hand: HandSpec = WUJI) -> list[MotionClip]:
+                             hand: HandSpec = WUJI, fingers: str = "recorded") -> list[MotionClip]:
   """Palm-and-fingers clips of `hand` for every demonstration in `source`, at each speed; `scene` holds
-  the G1 carrying that hand (built when not given)."""
+  the G1 carrying that hand (built when not given). `fingers`: the recorded finger joints, or the
+  targets the operator commanded (WalkGrab demonstrations: a closed hand's targets lie beyond the
+  joints stalled on the bottle, the grip)."""
+  if fingers not in FINGERS:
+    raise ValueError(f"fingers={fingers!r}: give one of {FINGERS}")
   scene = scene or _robot_scene(hand)
   out = []
   for path in motion_files(source):
-    clip = _on_hand(load_clip(path, fps=60), hand)
+    clip = load_clip(path, fps=60)
+    clip = _on_hand(_with_commanded_fingers(clip) if fingers == "commanded" else clip, hand)
     kin = forward_kinematics(clip, scene.mj_model)
     floating = body_as_floating(clip, kin, hand.palm_body, hand.joint_names, meta={"source": path.name})
     out += [floating if speed == 1.0 else retime(floating, speed) for speed in speeds]
@@ -160,13 +182,17 @@ def synthetic_hand_clip(rng: np.random.Generator, palm_pos: np.ndarray, palm_qua
 
 
 def build_hand_library(source, out: Path, seed: int = 0, speeds: tuple[float, ...] = (0.8, 1.0, 1.25),
-                       synthetic: int = 40, synthetic_s: tuple[float, float] = (6.0, 10.0), hand: HandSpec = WUJI) -> dict:
-  """Write `hand`'s library clips into `out` (hand_<k>.npz) and `library.json`; returns that summary."""
+                       synthetic: int = 40, synthetic_s: tuple[float, float] = (6.0, 10.0), hand: HandSpec = WUJI,
+                       fingers: str = "recorded") -> dict:
+  """Write `hand`'s library clips into `out` (hand_<k>.npz) and `library.json`; returns that summary.
+  `fingers` as in `demonstration_hand_clips`."""
   if synthetic < 0 or not speeds or min(speeds) <= 0:
     raise ValueError(f"synthetic={synthetic} must be >= 0 and speeds {speeds} positive")
+  if fingers not in FINGERS:
+    raise ValueError(f"fingers={fingers!r}: give one of {FINGERS}")
   scene = _robot_scene(hand)
   limits = _finger_limits(scene.mj_model, hand)
-  clips = demonstration_hand_clips(source, speeds, scene, hand)
+  clips = demonstration_hand_clips(source, speeds, scene, hand, fingers)
   rng = np.random.default_rng(seed)
   for _ in range(synthetic):
     donor = clips[rng.integers(len(clips))]
@@ -179,7 +205,7 @@ def build_hand_library(source, out: Path, seed: int = 0, speeds: tuple[float, ..
     save_clip(clip, out / f"hand_{k:03d}.npz")
   summary = {
     "hand": hand.name, "clips": len(clips), "from_demonstrations": len(clips) - synthetic, "synthetic": synthetic,
-    "seconds": round(sum(c.duration_s for c in clips), 2), "speeds": list(speeds), "seed": seed,
+    "seconds": round(sum(c.duration_s for c in clips), 2), "speeds": list(speeds), "seed": seed, "fingers": fingers,
   }
   (out / "library.json").write_text(json.dumps(summary, indent=2))
   return summary
