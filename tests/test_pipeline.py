@@ -207,3 +207,12 @@ def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_and_its_policy_e
   replayed = replay_open_loop(traj, native_model(env, 0))
   assert np.abs(replayed - traj.measured).max() < 1e-3  # 1 s open loop (measured: under 1e-5 rad)
   assert np.abs(np.diff(traj.measured, axis=0)).max() > 1e-3  # the joints moved
+
+
+def test_the_hand_library_takes_recorded_or_commanded_fingers_and_refuses_others():
+  from coordex_tasks.pipelines import walkgrab_pipeline
+
+  cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_library.fingers=commanded"])
+  assert cfg.stage("hand_library").fingers == "commanded"
+  with pytest.raises(PipelineError, match=r"hand_library.fingers is one of recorded, commanded"):
+    apply_stage_settings(walkgrab_pipeline(), ["hand_library.fingers=measured"])

@@ -123,6 +123,10 @@ def make_pipeline(task: str) -> PipelineCfg:
   return _PIPELINES[task]()
 
 
+_CHOICES = {(HandLibraryStage, "fingers"): ("recorded", "commanded")}
+"""The values a stage field takes, where it takes only some."""
+
+
 def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   """`<stage>.<key>=<value>`: a field of a demo or hand-library stage (num, seed, ...), or a key=value
   of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation, `init`
@@ -149,6 +153,9 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
       raise PipelineError(f"{item!r}: stage {name!r} ({type(stage).__name__}) has no setting {key!r}; it has "
                           f"{sorted(fields)}")
     current = getattr(stage, key)
+    choices = _CHOICES.get((type(stage), key))
+    if choices and value not in choices:
+      raise PipelineError(f"{item!r}: {name}.{key} is one of {', '.join(choices)}")
     try:
       setattr(stage, key, int(value) if isinstance(current, int) or key in ("num_worlds",) else value)
     except ValueError:
