@@ -33,9 +33,16 @@ def make_env(task: str = "G1Velocity", overrides: tuple[str, ...] = ()) -> Manag
   return ManagerBasedRlEnv(cfg)
 
 
+SCRATCH = ("env.obs_partial", "env.observation_manager.computed")
+"""The observation pass's groups so far (one dict under two names): each pass puts its own tensors in it,
+so a replay leaves the graph's there and an eager pass new ones. The groups are compared as outputs."""
+
+
 def _state_tensors(obj, seen=None, path="env") -> dict[str, torch.Tensor]:
   """Every device tensor reachable from obj's attributes, by its attribute path: the state a step may write."""
   seen = set() if seen is None else seen
+  if path in SCRATCH:
+    return {}
   # The graphs' own output buffers are what replays write and eager runs do not: not env state.
   if id(obj) in seen or isinstance(obj, (str, bytes, int, float, bool, type(None), torch.device, TensorGraph)):
     return {}
@@ -122,7 +129,9 @@ def test_nan_in_one_world_is_caught_inside_the_captured_step():
 
 @pytest.mark.parametrize(("task", "overrides"), [
   ("G1Velocity", ()), ("BodyTracking", ()),
-  ("WalkGrab", ("events.demo_start.share=0.5",)),  # half the resets from demonstration frames
+  # Half the resets from demonstration frames. Its full reset forward would run the contact solver, whose
+  # GPU sums are not bitwise repeatable: the kinematics pass checks the reset itself exactly.
+  ("WalkGrab", ("events.demo_start.share=0.5", "sim.reset_forward=kinematics")),
 ])
 def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(task, overrides):
   env = make_env(task, overrides)
