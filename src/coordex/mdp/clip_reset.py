@@ -10,8 +10,8 @@ uniformly drawn clip; the others keep the default reset. It is DeepMimic's refer
 initialisation from demonstrations (VIRAL's RSI, of which the paper's NoDemoRSI is the
 demonstration-free variant): a task whose policy has never found the grasp starts some episodes
 with the hand already closing on the object, so that the value of a grasp is learned before the
-policy can reach one from the start. Everything is tensor code without host reads, so it runs in the
-captured resets on CUDA.
+policy can reach one from the start. Everything is tensor code without host reads, so that it can run
+inside the captured resets on CUDA (tests/test_env_capture.py compares it with the eager reset there).
 """
 
 from __future__ import annotations
