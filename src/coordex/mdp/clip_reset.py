@@ -1,8 +1,9 @@
 """Starting episodes from recorded clips: write a frame's robot and object state into the simulation.
 
 `write_clip_state` writes frames of a MotionLibrary exactly (root pose and velocity, joints, the
-objects'), for the worlds a mask selects. `reset_to_motion` (the tracking teachers' reference-state
-initialisation) and `ResetFromClips` (demonstration starts for a downstream task) both use it.
+objects'), for the worlds a mask selects; `ResetFromClips` (demonstration starts for a downstream task)
+uses it. `reset_to_motion` (the tracking teachers' reference-state initialisation) writes its perturbed
+robot itself and the objects with `write_clip_objects`.
 
 `ResetFromClipsCfg` declares a reset event, after the task's own reset events: each resetting world
 starts, with probability `share`, from a frame drawn uniformly from the last `window_s` seconds of a
@@ -30,12 +31,28 @@ from coordex.utils.math import quat_apply, quat_conjugate
 def _put(dst: torch.Tensor, env_ids: torch.Tensor, cols: torch.Tensor | slice, value: torch.Tensor,
          where: torch.Tensor | None) -> None:
   """dst[env_ids, cols] = value, only in the rows where `where` holds (all of them for None)."""
-  if isinstance(cols, slice):
-    old = dst[env_ids, cols]
-    dst[env_ids, cols] = value if where is None else torch.where(where[:, None], value, old)
-  else:
-    old = dst[env_ids[:, None], cols]
-    dst[env_ids[:, None], cols] = value if where is None else torch.where(where[:, None], value, old)
+  index = (env_ids, cols) if isinstance(cols, slice) else (env_ids[:, None], cols)
+  dst[index] = value if where is None else torch.where(where[:, None], value, dst[index])
+
+
+def write_clip_objects(env: Any, env_ids: torch.Tensor, lib: MotionLibrary, rows: torch.Tensor,
+                       where: torch.Tensor | None = None) -> None:
+  """Write the state of each of the library's objects at rows `rows` (one per world of env_ids), exactly as
+  recorded; with `where` ((n,) bool), only in the worlds where it holds."""
+  qpos, qvel = env.sim.qpos, env.sim.qvel
+  for name, table in lib.objects.items():
+    obj = env.scene[name]
+    if obj.joint_qpos_adr.numel():
+      _put(qpos, env_ids, obj.joint_qpos_adr, table["joint_pos"][rows], where)
+      _put(qvel, env_ids, obj.joint_dof_adr, table["joint_vel"][rows], where)
+    if "root_pos" in table:
+      oa, od = obj.root_qpos_adr, obj.root_dof_adr
+      _put(qpos, env_ids, slice(oa, oa + 3), table["root_pos"][rows], where)
+      _put(qpos, env_ids, slice(oa + 3, oa + 7), table["root_quat"][rows], where)
+      _put(qvel, env_ids, slice(od, od + 3), table["root_lin_vel"][rows], where)
+      # MuJoCo's free-joint angular velocity is in the body frame; the clip stores it in the world frame.
+      _put(qvel, env_ids, slice(od + 3, od + 6),
+           quat_apply(quat_conjugate(table["root_quat"][rows]), table["root_ang_vel"][rows]), where)
 
 
 def write_clip_state(env: Any, env_ids: torch.Tensor, lib: MotionLibrary, rows: torch.Tensor,
@@ -49,22 +66,10 @@ def write_clip_state(env: Any, env_ids: torch.Tensor, lib: MotionLibrary, rows: 
   _put(qpos, env_ids, slice(a, a + 3), lib.root_pos[rows], where)
   _put(qpos, env_ids, slice(a + 3, a + 7), lib.root_quat[rows], where)
   _put(qvel, env_ids, slice(d, d + 3), lib.root_lin_vel[rows], where)
-  # MuJoCo's free-joint angular velocity is in the body frame; the clip stores it in the world frame.
   _put(qvel, env_ids, slice(d + 3, d + 6), quat_apply(quat_conjugate(lib.root_quat[rows]), lib.root_ang_vel[rows]), where)
   _put(qpos, env_ids, ent.joint_qpos_adr, lib.joint_pos[rows], where)
   _put(qvel, env_ids, ent.joint_dof_adr, lib.joint_vel[rows], where)
-  for name, table in lib.objects.items():
-    obj = env.scene[name]
-    if obj.joint_qpos_adr.numel():
-      _put(qpos, env_ids, obj.joint_qpos_adr, table["joint_pos"][rows], where)
-      _put(qvel, env_ids, obj.joint_dof_adr, table["joint_vel"][rows], where)
-    if "root_pos" in table:
-      oa, od = obj.root_qpos_adr, obj.root_dof_adr
-      _put(qpos, env_ids, slice(oa, oa + 3), table["root_pos"][rows], where)
-      _put(qpos, env_ids, slice(oa + 3, oa + 7), table["root_quat"][rows], where)
-      _put(qvel, env_ids, slice(od, od + 3), table["root_lin_vel"][rows], where)
-      _put(qvel, env_ids, slice(od + 3, od + 6),
-           quat_apply(quat_conjugate(table["root_quat"][rows]), table["root_ang_vel"][rows]), where)
+  write_clip_objects(env, env_ids, lib, rows, where)
 
 
 class ResetFromClips:

@@ -24,7 +24,7 @@ from typing import Any
 import torch
 
 from coordex.managers.command_manager import CommandTerm, CommandTermCfg
-from coordex.mdp.clip_reset import write_clip_state
+from coordex.mdp.clip_reset import write_clip_objects
 from coordex.mdp.events import _POSE_KEYS, _uniform
 from coordex.motion.clip import MotionFormatError
 from coordex.motion.library import MotionLibrary, motion_files
@@ -295,8 +295,6 @@ def reset_to_motion(
   # state written here (BeyondMimic's order, which rewards score the step against).
   term.frame[env_ids] = torch.minimum(frame + 1, lib.clip_length[clip] - 1)
   n = env_ids.numel()
-  # The recorded state first (objects included), then the robot's perturbed root and joints over it.
-  write_clip_state(env, env_ids, lib, rows, entity=term.cfg.entity)
   qpos, qvel = env.sim.qpos, env.sim.qvel
   pose = _uniform(pose_range or {}, _POSE_KEYS, n, env.device)
   vel = _uniform(velocity_range or {}, _POSE_KEYS, n, env.device)
@@ -318,3 +316,5 @@ def reset_to_motion(
   limited = limits[:, 1] > limits[:, 0]
   q = torch.where(limited, torch.maximum(torch.minimum(q, soft_high), soft_low), q)
   qpos[env_ids[:, None], ent.joint_qpos_adr] = q
+  qvel[env_ids[:, None], ent.joint_dof_adr] = lib.joint_vel[rows]
+  write_clip_objects(env, env_ids, lib, rows)

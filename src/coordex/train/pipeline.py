@@ -22,10 +22,11 @@ import json
 import re
 import shutil
 import time
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from coordex.assets import resolve_asset_path
 
@@ -55,13 +56,17 @@ class DemosStage(Stage):
   """The leg controller that walks (a run folder or `{stage}`); None: the recipe's own."""
 
 
+HandLibraryFingers = Literal["recorded", "commanded"]
+"""Where a hand library's demonstration fingers come from (the builder's `fingers`)."""
+
+
 @dataclass
 class HandLibraryStage(Stage):
   source: str = ""
   """The demonstrations it is built from (`{demos}`)."""
   synthetic: int = 40
   seed: int = 0
-  fingers: str = "recorded"
+  fingers: HandLibraryFingers = "recorded"
   """The demonstrations' finger joints as recorded, or the targets their operator commanded ("commanded")."""
   build: Callable[..., dict] | None = None
   """build(source, out, seed=, synthetic=, fingers=) -> summary with 'clips' and 'seconds' (the hand's library
@@ -123,10 +128,6 @@ def make_pipeline(task: str) -> PipelineCfg:
   return _PIPELINES[task]()
 
 
-_CHOICES = {(HandLibraryStage, "fingers"): ("recorded", "commanded")}
-"""The values a stage field takes, where it takes only some."""
-
-
 def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   """`<stage>.<key>=<value>`: a field of a demo or hand-library stage (num, seed, ...), or a key=value
   of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation, `init`
@@ -153,7 +154,8 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
       raise PipelineError(f"{item!r}: stage {name!r} ({type(stage).__name__}) has no setting {key!r}; it has "
                           f"{sorted(fields)}")
     current = getattr(stage, key)
-    choices = _CHOICES.get((type(stage), key))
+    hint = typing.get_type_hints(type(stage))[key]
+    choices = typing.get_args(hint) if typing.get_origin(hint) is Literal else ()
     if choices and value not in choices:
       raise PipelineError(f"{item!r}: {name}.{key} is one of {', '.join(choices)}")
     try:

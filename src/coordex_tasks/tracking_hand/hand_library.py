@@ -22,6 +22,7 @@ Each clip is a valid reference-motion file whose robot is the floating hand (`Ha
 from __future__ import annotations
 
 import json
+import typing
 from pathlib import Path
 
 import mujoco
@@ -33,6 +34,7 @@ from coordex.motion.edit import body_as_floating, retime
 from coordex.motion.kinematics import forward_kinematics
 from coordex.motion.library import motion_files
 from coordex.scene import Scene, SceneCfg
+from coordex.train.pipeline import HandLibraryFingers
 from coordex_tasks.robots import G1_JOINT_NAMES, HANDS, WUJI, HandSpec
 from coordex_tasks.robots.hands import retarget_fingers
 
@@ -79,7 +81,7 @@ def _on_hand(clip: MotionClip, hand: HandSpec) -> MotionClip:
   return MotionClip(clip.fps, robot, {}, {**clip.meta, "fingers_retargeted_from": source.name})
 
 
-FINGERS = ("recorded", "commanded")
+FINGERS = typing.get_args(HandLibraryFingers)
 
 
 def _with_commanded_fingers(clip: MotionClip) -> MotionClip:
@@ -92,7 +94,7 @@ def _with_commanded_fingers(clip: MotionClip) -> MotionClip:
   q, v = clip.robot.joint_pos.copy(), clip.robot.joint_vel.copy()
   q[:, cols] = commanded_fingers(clip, source)
   v[:, cols] = np.gradient(q[:, cols], axis=0) * clip.fps
-  robot = EntityMotion(clip.robot.joint_names, q, v.astype(np.float32), clip.robot.root)
+  robot = EntityMotion(clip.robot.joint_names, q, v, clip.robot.root)
   return MotionClip(clip.fps, robot, clip.objects, {**clip.meta, "fingers": "commanded"})
 
 
@@ -188,8 +190,6 @@ def build_hand_library(source, out: Path, seed: int = 0, speeds: tuple[float, ..
   `fingers` as in `demonstration_hand_clips`."""
   if synthetic < 0 or not speeds or min(speeds) <= 0:
     raise ValueError(f"synthetic={synthetic} must be >= 0 and speeds {speeds} positive")
-  if fingers not in FINGERS:
-    raise ValueError(f"fingers={fingers!r}: give one of {FINGERS}")
   scene = _robot_scene(hand)
   limits = _finger_limits(scene.mj_model, hand)
   clips = demonstration_hand_clips(source, speeds, scene, hand, fingers)
