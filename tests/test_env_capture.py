@@ -75,6 +75,7 @@ def test_captured_step_computes_what_the_eager_step_computes(task):
   sim_ptrs = {v.data_ptr() for v in _state_tensors(env.sim).values()}
   names, state = zip(*[(p, t) for p, t in _state_tensors(env).items() if t.data_ptr() not in sim_ptrs])
   saved = [t.clone() for t in state]
+  lengths = env.episode_length_buf.clone()
   rng = torch.cuda.get_rng_state(env.device)
 
   def run(score, observe):
@@ -150,6 +151,7 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(t
   # Manager buffers and the simulation's views (qpos, qvel, ctrl, ...), not the graphs' id inputs.
   names, state = zip(*[(p, t) for p, t in _state_tensors(env).items() if t.data_ptr() not in graph_inputs])
   saved = [t.clone() for t in state]
+  lengths = env.episode_length_buf.clone()
   rng = torch.cuda.get_rng_state(env.device)
   replayed_log = env._reset_finished(others)
   replayed = [t.clone() for t in state]
@@ -165,7 +167,8 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(t
     torch.testing.assert_close(c, t, equal_nan=True, msg=f"{name} {tuple(t.shape)} reset differently")
   untouched = [i for i in range(NUM_ENVS) if i not in others.tolist()]
   torch.testing.assert_close(env.sim.qpos[untouched], saved[[id(t) for t in state].index(id(env.sim.qpos))][untouched])
-  assert env.episode_length_buf[others].eq(0).all() and env.episode_length_buf[untouched].gt(0).all()
+  # Untouched worlds keep their timers (one may have ended on its own during the steps above: its timer is 0 then).
+  assert env.episode_length_buf[others].eq(0).all() and env.episode_length_buf[untouched].eq(lengths[untouched]).all()
 
 
 def _tracking_env(task: str, tmp_path: Path) -> ManagerBasedRlEnv:
