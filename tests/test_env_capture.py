@@ -75,7 +75,6 @@ def test_captured_step_computes_what_the_eager_step_computes(task):
   sim_ptrs = {v.data_ptr() for v in _state_tensors(env.sim).values()}
   names, state = zip(*[(p, t) for p, t in _state_tensors(env).items() if t.data_ptr() not in sim_ptrs])
   saved = [t.clone() for t in state]
-  lengths = env.episode_length_buf.clone()
   rng = torch.cuda.get_rng_state(env.device)
 
   def run(score, observe):

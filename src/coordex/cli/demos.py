@@ -1,7 +1,7 @@
 """coordex-demos task=NAME [num=50] [seed=0] [out=demos/NAME] [num_worlds=10] [device=cpu]
 coordex-demos play=FILE.npz [video=clip.mp4] [frames=strip.png]
 coordex-demos hand_library=OUT [hand=wuji|dex3] [source=demos/walkgrab] [seed=0] [synthetic=40]
-              [fingers=recorded|commanded]
+              [fingers=recorded|commanded] [objects=false|true]
 coordex-demos list
 
 Records demonstrations with the task's scripted operator: the leg controller walks on the operator's
@@ -14,6 +14,8 @@ speeds, plus synthetic grasp, release, pre-shape and pinch motions) into OUT: th
 hand=dex3 the Dex3-1's (the same palm motion on the G1 carrying it, the fingers retargeted by closure).
 fingers=commanded takes the demonstrations' fingers from the targets their operator commanded, not
 the recorded joints (a hand closed on the bottle stalls short of its target; that gap is the grip).
+objects=true keeps the demonstrations' objects in their clips (synthetic clips park them out of
+reach): the library of HandGraspTracking, whose hand closes on the bottle.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import sys
 from pathlib import Path
 
 from coordex.cli.args import (
-  VIDEO_SUFFIXES, UsageError, check_device, entry_point, output_file, output_folder, positive_int, split_args,
+  VIDEO_SUFFIXES, UsageError, check_device, entry_point, flag, output_file, output_folder, positive_int, split_args,
   whole_number,
 )
 
@@ -44,7 +46,7 @@ def main(argv: list[str] | None = None) -> None:
   opts, _ = split_args(argv, {
     "task": None, "num": "50", "seed": "0", "out": None, "num_worlds": None, "device": "cpu",
     "play": None, "video": None, "frames": None, "hand_library": None, "hand": "wuji", "source": "demos/walkgrab",
-    "synthetic": "40", "fingers": "recorded",
+    "synthetic": "40", "fingers": "recorded", "objects": "false",
   }, usage=USAGE, config_keys=False)
   given = {a.split("=", 1)[0] for a in argv}
   modes = [m for m in ("task", "play", "hand_library") if opts[m]]
@@ -52,7 +54,7 @@ def main(argv: list[str] | None = None) -> None:
     raise UsageError(f"give one of task=, play= and hand_library=, not {' and '.join(m + '=' for m in modes)}")
   mode = modes[0] if modes else "task"
   belongs = {"task": {"task", "num", "seed", "out", "num_worlds", "device"}, "play": {"play", "video", "frames"},
-             "hand_library": {"hand_library", "hand", "source", "seed", "synthetic", "fingers"}}
+             "hand_library": {"hand_library", "hand", "source", "seed", "synthetic", "fingers", "objects"}}
   stray = sorted(given - belongs[mode])
   if stray:
     homes = {k: " or ".join(f"{m}=" for m in belongs if k in belongs[m]) for k in stray}
@@ -64,7 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     return
   if opts["hand_library"]:
     _hand_library(Path(opts["hand_library"]), opts["hand"], opts["source"], opts["seed"], opts["synthetic"],
-                  opts["fingers"])
+                  opts["fingers"], flag(opts, "objects"))
     return
   if not opts["task"]:
     raise UsageError(f"give task=NAME; tasks with demonstrations: {', '.join(list_demos())}")
@@ -98,7 +100,8 @@ def _new_clip_folder(option: str, text: str) -> Path:
   return out
 
 
-def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthetic_text: str, fingers: str) -> None:
+def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthetic_text: str, fingers: str,
+                  objects: bool = False) -> None:
   from coordex_tasks.robots import HANDS
   from coordex_tasks.tracking_hand.hand_library import FINGERS
 
@@ -120,7 +123,8 @@ def _hand_library(out: Path, hand_name: str, source: str, seed_text: str, synthe
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
   try:
-    summary = build_hand_library(source, out, seed=seed, synthetic=synthetic, hand=HANDS[hand_name], fingers=fingers)
+    summary = build_hand_library(source, out, seed=seed, synthetic=synthetic, hand=HANDS[hand_name], fingers=fingers,
+                                 objects=objects)
   except ValueError as err:  # e.g. commanded fingers of demonstrations that are not WalkGrab's
     raise UsageError(f"source={source}: {err}") from None
   print(f"{summary['clips']} {hand_name} hand clips ({summary['from_demonstrations']} from demonstrations, "

@@ -157,32 +157,43 @@ class KinematicRootAction(ZeroWidthAction):
   before the command's (the command shows the frame to reach by the end of the step) with the
   velocity that carries it there in one control step; the root's large armature makes it coast at
   that velocity through the substeps, so the wrist lands on every reference frame. (The recorded
-  velocity would miss by acceleration x dt^2: 8 mm on a WalkGrab grasp.)"""
+  velocity would miss by acceleration x dt^2: 8 mm on a WalkGrab grasp.) With `object`, the same for
+  one of the library's objects (a free body: it coasts too, 1.4 mm of gravity's pull per step aside)."""
 
   cfg: KinematicRootActionCfg
 
   def __init__(self, env: Any, cfg: KinematicRootActionCfg):
     super().__init__(env, cfg)
     self._command = env.command_manager.terms[cfg.command]
+    lib = self._command.library
+    if cfg.object is None:
+      ent = self._command._entity
+      self._root = {"pos": lib.root_pos, "quat": lib.root_quat, "lin_vel": lib.root_lin_vel, "ang_vel": lib.root_ang_vel}
+    else:
+      if cfg.object not in lib.objects or "root_pos" not in lib.objects[cfg.object]:
+        raise ValueError(f"KinematicRootAction: object {cfg.object!r} is not a free object of command "
+                         f"{cfg.command!r}'s library (its objects: {sorted(lib.objects)}); list it in the command's objects")
+      ent, table = env.scene[cfg.object], lib.objects[cfg.object]
+      self._root = {k: table[f"root_{k}"] for k in ("pos", "quat", "lin_vel", "ang_vel")}
+    self._qpos, self._dof = ent.root_qpos_adr, ent.root_dof_adr
 
   def apply(self) -> None:
-    c = self._command
-    ent, lib = c._entity, c.library
-    a, d = ent.root_qpos_adr, ent.root_dof_adr
-    # The command shows the frame to reach by the end of this step; the wrist starts from the one before.
+    c, r = self._command, self._root
+    a, d = self._qpos, self._dof
+    # The command shows the frame to reach by the end of this step; the root starts from the one before.
     target = c.rows
     first = c.frame == 0
     start = torch.where(first, target, target - 1)
-    fps = float(lib.fps)
-    quat, quat_next = lib.root_quat[start], lib.root_quat[target]
-    lin = torch.where(first[:, None], lib.root_lin_vel[start], (lib.root_pos[target] - lib.root_pos[start]) * fps)
+    fps = float(c.library.fps)
+    quat, quat_next = r["quat"][start], r["quat"][target]
+    lin = torch.where(first[:, None], r["lin_vel"][start], (r["pos"][target] - r["pos"][start]) * fps)
     # Body-frame angular velocity that turns quat into quat_next in one step: 2 log(q^-1 q_next) / dt.
     delta = quat_mul(quat_conjugate(quat), quat_next)
     delta = torch.where(delta[:, :1] < 0, -delta, delta)
     half = torch.atan2(torch.linalg.norm(delta[:, 1:], dim=1, keepdim=True), delta[:, :1])
     axis = delta[:, 1:] / torch.linalg.norm(delta[:, 1:], dim=1, keepdim=True).clamp(min=1e-12)
-    ang_b = torch.where(first[:, None], quat_apply(quat_conjugate(quat), lib.root_ang_vel[start]), 2 * half * axis * fps)
-    self.env.sim.qpos[:, a : a + 3] = lib.root_pos[start]
+    ang_b = torch.where(first[:, None], quat_apply(quat_conjugate(quat), r["ang_vel"][start]), 2 * half * axis * fps)
+    self.env.sim.qpos[:, a : a + 3] = r["pos"][start]
     self.env.sim.qpos[:, a + 3 : a + 7] = quat
     self.env.sim.qvel[:, d : d + 3] = lin
     self.env.sim.qvel[:, d + 3 : d + 6] = ang_b
@@ -192,3 +203,5 @@ class KinematicRootAction(ZeroWidthAction):
 class KinematicRootActionCfg(ActionTermCfg):
   cls: type[ActionTerm] = KinematicRootAction
   command: str = "motion"
+  object: str | None = None
+  """None: the command's robot root (the wrist); else a free object of the command's library."""

@@ -54,12 +54,14 @@ def retime(clip: MotionClip, speed: float) -> MotionClip:
 
 
 def body_as_floating(clip: MotionClip, kinematics: MotionKinematics, body: str, joint_names: tuple[str, ...],
-                     meta: dict | None = None) -> MotionClip:
+                     meta: dict | None = None, objects: bool = False) -> MotionClip:
   """A clip of `body` as a free root (its world pose and velocity from the kinematics) carrying the
-  robot's joints `joint_names`: e.g. the palm and fingers of a hand, for a floating-hand env."""
+  robot's joints `joint_names`: e.g. the palm and fingers of a hand, for a floating-hand env. With
+  `objects`, the clip's objects come along (in the same world frame)."""
   cols = [clip.robot.joint_names.index(n) for n in joint_names]
   pos, quat = kinematics.pose(body)
   lin, ang = kinematics.velocity(body)
   robot = EntityMotion(tuple(joint_names), clip.robot.joint_pos[:, cols].copy(), clip.robot.joint_vel[:, cols].copy(),
                        RootMotion(pos.copy(), quat.copy(), lin.copy(), ang.copy()))
-  return MotionClip(clip.fps, robot, {}, {**clip.meta, "floating_body": body, **(meta or {})})
+  return MotionClip(clip.fps, robot, dict(clip.objects) if objects else {},
+                    {**clip.meta, "floating_body": body, **(meta or {})})

@@ -10,6 +10,11 @@ action: 66), the prior's and decoder's input. PIPELINE-FACTS §4.1: latent 12, l
 HandPriorDex3 distills the Dex3-1 hand teacher (HandTrackingDex3) the same way into a 12-d prior too, so
 the residual interface of the tasks does not change with the hand (the paper's App. Real-World Demos);
 its inputs are 60 (goal) and 27 (prior: wrist velocity 6, 7 joint positions, velocities and actions).
+
+HandGraspPrior distills a HandGraspTracking teacher (the hand closing on the demonstrations' bottle) in
+its env, so the prior also sees fingers stalled on an object with their targets past them: the grip
+(coordex_tasks.tracking_hand.hand_grasp_env_cfg). Its teacher is a HandGraspTracking run
+(`agent.teacher=logs/hand_grasp_tracking/<run>`); the default is where one ships.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from coordex.train.agent_cfg import DistillationRunnerCfg, LatentVaeCfg, VaeDistillationCfg
+from coordex_tasks.tracking_hand.hand_grasp_env_cfg import HandGraspTrackingCfg
 from coordex_tasks.tracking_hand.hand_tracking_env_cfg import (
   HandGoalObs,
   HandProprioObs,
@@ -55,3 +61,10 @@ class HandPriorDex3Cfg(HandTrackingDex3Cfg, task="HandPriorDex3"):
     default_factory=lambda: hand_prior_agent("policies/hand_tracking_dex3", "hand_prior_dex3"))
   """From the shipped Dex3-1 teacher (assets/policies/hand_tracking_dex3); any HandTrackingDex3 run can stand in
   (agent.teacher=logs/hand_tracking_dex3/<run>)."""
+
+
+@dataclass
+class HandGraspPriorCfg(HandGraspTrackingCfg, task="HandGraspPrior"):
+  observations: HandPriorObservations = field(default_factory=HandPriorObservations)
+  agent: DistillationRunnerCfg = field(
+    default_factory=lambda: hand_prior_agent("policies/hand_grasp_tracking_wuji", "hand_grasp_prior"))

@@ -99,11 +99,11 @@ def _with_commanded_fingers(clip: MotionClip) -> MotionClip:
 
 
 def demonstration_hand_clips(source, speeds: tuple[float, ...], scene: Scene | None = None,
-                             hand: HandSpec = WUJI, fingers: str = "recorded") -> list[MotionClip]:
+                             hand: HandSpec = WUJI, fingers: str = "recorded", objects: bool = False) -> list[MotionClip]:
   """Palm-and-fingers clips of `hand` for every demonstration in `source`, at each speed; `scene` holds
   the G1 carrying that hand (built when not given). `fingers`: the recorded finger joints, or the
   targets the operator commanded (WalkGrab demonstrations: a closed hand's targets lie beyond the
-  joints stalled on the bottle, the grip)."""
+  joints stalled on the bottle, the grip). `objects`: keep the demonstrations' objects (world frame)."""
   if fingers not in FINGERS:
     raise ValueError(f"fingers={fingers!r}: give one of {FINGERS}")
   scene = scene or _robot_scene(hand)
@@ -112,7 +112,8 @@ def demonstration_hand_clips(source, speeds: tuple[float, ...], scene: Scene | N
     clip = load_clip(path, fps=60)
     clip = _on_hand(_with_commanded_fingers(clip) if fingers == "commanded" else clip, hand)
     kin = forward_kinematics(clip, scene.mj_model)
-    floating = body_as_floating(clip, kin, hand.palm_body, hand.joint_names, meta={"source": path.name})
+    floating = body_as_floating(clip, kin, hand.palm_body, hand.joint_names, meta={"source": path.name},
+                                objects=objects)
     out += [floating if speed == 1.0 else retime(floating, speed) for speed in speeds]
   return out
 
@@ -142,10 +143,24 @@ def _world_ang_vel(quat: np.ndarray, fps: int) -> np.ndarray:
   return out
 
 
+PARKED_BELOW = 1.0
+"""How far below a synthetic clip's palm its objects are parked [m] (out of the fingers' reach)."""
+
+
+def parked_objects(names, palm_pos: np.ndarray, frames: int) -> dict[str, EntityMotion]:
+  """Objects at rest PARKED_BELOW under `palm_pos`, for a clip that has none to touch (a library whose
+  clips carry objects needs them in every clip)."""
+  pos = np.tile(np.asarray(palm_pos, dtype=np.float32) - np.array([0.0, 0.0, PARKED_BELOW], np.float32), (frames, 1))
+  quat = np.tile(np.array([1.0, 0.0, 0.0, 0.0], np.float32), (frames, 1))
+  zero = np.zeros((frames, 3), np.float32)
+  empty = np.zeros((frames, 0), np.float32)
+  return {n: EntityMotion((), empty, empty, RootMotion(pos.copy(), quat.copy(), zero.copy(), zero.copy())) for n in names}
+
+
 def synthetic_hand_clip(rng: np.random.Generator, palm_pos: np.ndarray, palm_quat: np.ndarray, limits: np.ndarray,
-                        duration_s: float, fps: int = 60, hand: HandSpec = WUJI) -> MotionClip:
+                        duration_s: float, fps: int = 60, hand: HandSpec = WUJI, objects=()) -> MotionClip:
   """A kinematic clip: the palm drifting around (palm_pos, palm_quat), the fingers through random poses of
-  `hand.library_poses`; `limits` (joints, 2) are the finger joints' ranges."""
+  `hand.library_poses`; `limits` (joints, 2) are the finger joints' ranges; `objects` (names) parked."""
   T = int(round(duration_s * fps))
   t = np.arange(T) / fps
   pos = np.tile(palm_pos, (T, 1)).astype(float)
@@ -180,32 +195,38 @@ def synthetic_hand_clip(rng: np.random.Generator, palm_pos: np.ndarray, palm_qua
     RootMotion(pos.astype(np.float32), quat.astype(np.float32), (np.gradient(pos, axis=0) * fps).astype(np.float32),
                _world_ang_vel(quat, fps).astype(np.float32)),
   )
-  return MotionClip(fps, robot, {}, {"synthetic": True, "finger_goals": len(sequence)})
+  return MotionClip(fps, robot, parked_objects(objects, palm_pos, T), {"synthetic": True, "finger_goals": len(sequence)})
 
 
 def build_hand_library(source, out: Path, seed: int = 0, speeds: tuple[float, ...] = (0.8, 1.0, 1.25),
                        synthetic: int = 40, synthetic_s: tuple[float, float] = (6.0, 10.0), hand: HandSpec = WUJI,
-                       fingers: str = "recorded") -> dict:
+                       fingers: str = "recorded", objects: bool = False) -> dict:
   """Write `hand`'s library clips into `out` (hand_<k>.npz) and `library.json`; returns that summary.
-  `fingers` as in `demonstration_hand_clips`."""
+  `fingers` and `objects` as in `demonstration_hand_clips`; with `objects`, synthetic clips park the
+  demonstrations' objects out of reach."""
   if synthetic < 0 or not speeds or min(speeds) <= 0:
     raise ValueError(f"synthetic={synthetic} must be >= 0 and speeds {speeds} positive")
   scene = _robot_scene(hand)
   limits = _finger_limits(scene.mj_model, hand)
-  clips = demonstration_hand_clips(source, speeds, scene, hand, fingers)
+  clips = demonstration_hand_clips(source, speeds, scene, hand, fingers, objects)
+  names = sorted(clips[0].objects) if clips else []
+  if any(sorted(c.objects) != names for c in clips):
+    raise ValueError(f"objects=True needs every demonstration in {source} to carry the same objects; "
+                     f"found {sorted({tuple(sorted(c.objects)) for c in clips})}")
   rng = np.random.default_rng(seed)
   for _ in range(synthetic):
     donor = clips[rng.integers(len(clips))]
     frame = rng.integers(donor.num_frames)
     clips.append(synthetic_hand_clip(rng, donor.robot.root.pos[frame].astype(float),
                                      donor.robot.root.quat[frame].astype(float), limits, rng.uniform(*synthetic_s),
-                                     hand=hand))
+                                     hand=hand, objects=names))
   out.mkdir(parents=True, exist_ok=True)
   for k, clip in enumerate(clips):
     save_clip(clip, out / f"hand_{k:03d}.npz")
   summary = {
     "hand": hand.name, "clips": len(clips), "from_demonstrations": len(clips) - synthetic, "synthetic": synthetic,
     "seconds": round(sum(c.duration_s for c in clips), 2), "speeds": list(speeds), "seed": seed, "fingers": fingers,
+    "objects": names,
   }
   (out / "library.json").write_text(json.dumps(summary, indent=2))
   return summary

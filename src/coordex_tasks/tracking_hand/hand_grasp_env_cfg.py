@@ -1,0 +1,127 @@
+"""HandGraspTracking: the hand tracking teacher with the demonstrations' bottle in its hand.
+
+HandTracking's floating hand never meets an object, so at rest its targets sit on its joints; a prior
+distilled from it cannot put a finger's target past a joint stalled on an object, and that gap is
+the grip (docs/walkgrab.md, "The hand prior does not squeeze"). The paper's hand teacher learns from
+hand-object motions; here the object comes along: the library keeps each demonstration's bottle
+(`coordex-demos hand_library=demos/hand_grasp objects=true`), and the bottle is written from the
+clip every control step, as the wrist is (`KinematicRootAction` with `object`). It does not fall
+and the fingers cannot push it away: the hand closes on it exactly where the demonstration's did.
+
+The reference stays the recorded fingers, which lie on (and a little inside) the bottle where the
+demonstration pressed it: reaching them needs targets past the contact. One reward term is added,
+the mean fingertip force on the bottle (clipped at 2 N, weight 1; chosen: about a fifth of the
+tracking terms' sum at full tracking), which pays a grip that holds only while the fingers touch
+the bottle. Synthetic clips park the bottle 1 m below the palm. Observations are HandTracking's,
+so the teacher's and the prior's inputs do not see the bottle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+from coordex import mdp
+from coordex.managers import MetricTermCfg, RewardTermCfg, term
+from coordex.mdp import hand_object as ho
+from coordex.mdp import hand_tracking as hand
+from coordex.mdp.hand_object import HandObjectCfg
+from coordex.scene import SceneCfg
+from coordex.sim import SimCfg
+from coordex.train.agent_cfg import PpoRunnerCfg
+from coordex_tasks.objects import BOTTLE_HEIGHT, SIDE_TABLE_HEIGHT, bottle
+from coordex_tasks.robots import WUJI, HandSpec, grasp_sim_cfg
+from coordex_tasks.tracking_hand.hand_tracking_env_cfg import (
+  HandTrackingActions,
+  HandTrackingCfg,
+  HandTrackingCommands,
+  HandTrackingMetrics,
+  HandTrackingRewards,
+  _finger_action,
+  _motion_command,
+  _hand_tracking_agent,
+  hand_tracking_metrics,
+  hand_tracking_rewards,
+  hand_tracking_scene,
+)
+
+GRASP_OBJECT = "bottle"
+GRASP_LIBRARY = "demos/hand_grasp"
+"""Where `coordex-demos hand_library=demos/hand_grasp objects=true` writes the library."""
+
+
+def hand_grasp_scene(hand_spec: HandSpec = WUJI) -> SceneCfg:
+  """The floating hand, the bottle and one contact sensor per fingertip against it."""
+  scene = hand_tracking_scene(hand_spec)
+  scene.entities = {**scene.entities, GRASP_OBJECT: bottle()}
+  scene.contact_sensors = (*scene.contact_sensors, *hand_spec.contact_sensors(f"{GRASP_OBJECT}/body"))
+  return scene
+
+
+def grasp_hand_object(hand_spec: HandSpec = WUJI) -> HandObjectCfg:
+  return HandObjectCfg(
+    object=GRASP_OBJECT, tip_sites=hand_spec.fingertip_sites, tip_sensors=hand_spec.tip_sensors,
+    palm_site=hand_spec.palm_site, palm_body=hand_spec.palm_body, palm_normal=hand_spec.palm_normal,
+    rest_height=SIDE_TABLE_HEIGHT + BOTTLE_HEIGHT / 2,
+  )
+
+
+def _grasp_command(hand_spec: HandSpec) -> mdp.MotionCommandCfg:
+  command = _motion_command(hand_spec, GRASP_LIBRARY)
+  command.objects = (GRASP_OBJECT,)
+  return command
+
+
+@dataclass
+class HandGraspCommands(HandTrackingCommands):
+  motion: mdp.MotionCommandCfg = field(default_factory=lambda: _grasp_command(WUJI))
+
+
+@dataclass
+class HandGraspActions(HandTrackingActions):
+  bottle: hand.KinematicRootActionCfg = term(hand.KinematicRootActionCfg, command="motion", object=GRASP_OBJECT)
+  """Writes the bottle from the clip, like the wrist."""
+
+
+@dataclass
+class HandGraspRewards(HandTrackingRewards):
+  grasp_force: RewardTermCfg | None = None
+  """Mean fingertip force on the bottle [N], clipped at 2 N (weight 1, chosen)."""
+
+
+def hand_grasp_rewards(hand_spec: HandSpec) -> HandGraspRewards:
+  base = hand_tracking_rewards(hand_spec)
+  return HandGraspRewards(
+    **{f.name: getattr(base, f.name) for f in fields(base)},
+    grasp_force=RewardTermCfg(func=ho.grasp_force, weight=1.0,
+                              params={"hand": grasp_hand_object(hand_spec), "max_force": 2.0}),
+  )
+
+
+@dataclass
+class HandGraspMetrics(HandTrackingMetrics):
+  tip_force_n: MetricTermCfg | None = None
+  """Mean fingertip force on the bottle [N] (clipped at 10 N), per episode."""
+
+
+def hand_grasp_metrics(hand_spec: HandSpec) -> HandGraspMetrics:
+  base = hand_tracking_metrics(hand_spec)
+  return HandGraspMetrics(
+    **{f.name: getattr(base, f.name) for f in fields(base)},
+    tip_force_n=MetricTermCfg(func=ho.grasp_force, params={"hand": grasp_hand_object(hand_spec), "max_force": 10.0}),
+  )
+
+
+def _hand_grasp_sim() -> SimCfg:
+  # The bottle adds up to five fingertip and a palm contact to HandTracking's finger-on-finger ones.
+  return grasp_sim_cfg(nconmax=48, njmax=192, reset_forward="kinematics")
+
+
+@dataclass
+class HandGraspTrackingCfg(HandTrackingCfg, task="HandGraspTracking"):
+  scene: SceneCfg = field(default_factory=hand_grasp_scene)
+  sim: SimCfg = field(default_factory=_hand_grasp_sim)
+  commands: HandGraspCommands = field(default_factory=HandGraspCommands)
+  actions: HandGraspActions = field(default_factory=lambda: HandGraspActions(fingers=_finger_action(WUJI)))
+  rewards: HandGraspRewards = field(default_factory=lambda: hand_grasp_rewards(WUJI))
+  metrics: HandGraspMetrics = field(default_factory=lambda: hand_grasp_metrics(WUJI))
+  agent: PpoRunnerCfg = field(default_factory=lambda: _hand_tracking_agent("hand_grasp_tracking"))
