@@ -1,0 +1,116 @@
+"""Can a hand prior keep WalkGrab's bottle in the hand? Starts from demonstration frames in the carry
+(1.0-2.0 s before each clip's end, the bottle held) and counts, per world, the steps the grasp
+predicate holds while the body prior runs at zero residual and the hand is driven by:
+
+    zero           the hand prior at zero residual
+    fixed:A        fixed finger targets: start pose + A x (power grasp - start pose)
+    greedy:B       each step, the hand residual in [-B, B]^12 (30 Adam steps through the decoder) that
+                   puts the targets furthest past the joints in the closing direction
+
+    python tools/grip_check.py [prior=priors/hand_wuji/prior] [worlds=16] [steps=60] zero fixed:0.75 greedy:1
+
+Prints, per mode, the worlds grasped for at least 5/6 of the steps, the mean grasped steps and the
+share of episodes still running; greedy modes also the mean gap they reached [rad].
+"""
+
+from __future__ import annotations
+
+import sys
+
+import torch
+
+from coordex.envs import ManagerBasedRlEnv
+from coordex.envs.registry import make_task_cfg
+from coordex.mdp.state import joint_pos
+from coordex.train.overrides import apply_overrides
+from coordex_tasks.robots import WUJI
+
+
+def _env(prior: str, worlds: int) -> ManagerBasedRlEnv:
+  cfg = apply_overrides(make_task_cfg("WalkGrab"), [
+    f"scene.num_envs={worlds}", "device=cpu", "events.demo_start.share=1.0", "events.demo_start.window_s=[2.0,1.0]",
+    f"actions.hand.prior={prior}"])
+  return ManagerBasedRlEnv(cfg)
+
+
+def _check(mode: str) -> None:
+  kind, _, arg = mode.partition(":")
+  try:
+    ok = kind == "zero" and not arg or kind in ("fixed", "greedy") and float(arg) > 0
+  except ValueError:
+    ok = False
+  if not ok:
+    raise SystemExit(f"error: mode {mode!r}: give zero, fixed:A (A > 0) or greedy:B (B > 0)")
+
+
+def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
+  kind, _, arg = mode.partition(":")
+  torch.manual_seed(0)
+  hand = env.action_manager.terms["hand"]
+  robot = env.scene["robot"]
+  names = tuple(WUJI.joint_names)
+  cols = [robot.joint_names.index(j) for j in names]
+  default = robot.default_joint_pos[:, cols]
+  closed = torch.as_tensor(WUJI.pose(WUJI.power_grasp), dtype=torch.float32)
+  sign = torch.sign(closed - torch.as_tensor(WUJI.pose({}), dtype=torch.float32))
+  sign[sign == 0] = 1.0
+  n = env.num_envs
+  env.reset()
+  start = joint_pos(env, "robot", names).clone()
+  apply = hand.apply
+  if kind == "fixed":
+    fixed = start + float(arg) * (closed - start)
+
+    def apply_fixed():
+      hand.target[:] = fixed
+      apply()
+
+    hand.apply = apply_fixed
+  held = torch.zeros(n)
+  alive = torch.ones(n, dtype=torch.bool)
+  gaps = []
+  try:
+    for _ in range(steps):
+      action = torch.zeros(n, env.action_manager.action_dim)
+      if kind == "greedy":
+        bound = float(arg)
+        obs, q = env.obs[hand.cfg.obs_group], joint_pos(env, "robot", names)
+        u = torch.zeros(n, hand.action_dim, requires_grad=True)
+        opt = torch.optim.Adam([u], lr=0.3)
+        for _ in range(30):
+          target = (default + hand.action_scale * hand.prior(obs, hand.cfg.residual_scale * bound * torch.tanh(u)))
+          gap = ((target.clamp(hand._low, hand._high) - q) * sign).mean(1)
+          opt.zero_grad()
+          (-gap.sum()).backward()
+          opt.step()
+        gaps.append(float(gap.detach().mean()))
+        action[:, -hand.action_dim:] = bound * torch.tanh(u.detach())
+      _, _, terminated, truncated, _ = env.step(action)
+      alive &= ~(terminated | truncated)
+      held += ((env.reward_manager.step_values["hold_bottle"] > 0) & alive).float()
+  finally:
+    hand.apply = apply
+  line = (f"{mode}: {int((held >= steps * 5 / 6).sum())} of {n} worlds grasped for {steps * 5 // 6}+ of {steps} steps, "
+          f"mean {held.mean():.1f} steps, {alive.float().mean():.2f} still running")
+  return line + (f", mean gap {sum(gaps) / len(gaps):.3f} rad" if gaps else "")
+
+
+def main() -> None:
+  opts = {"prior": "priors/hand_wuji/prior", "worlds": "16", "steps": "60"}
+  modes = []
+  for arg in sys.argv[1:]:
+    key, sep, value = arg.partition("=")
+    if sep:
+      if key not in opts:
+        raise SystemExit(f"error: {arg!r}: options are {', '.join(k + '=' for k in opts)}")
+      opts[key] = value
+    else:
+      _check(arg)
+      modes.append(arg)
+  for mode in modes or ["zero"]:  # a new env each, so that a mode's starts do not depend on the ones before
+    torch.manual_seed(0)
+    print(run(_env(opts["prior"], int(opts["worlds"])), mode, int(opts["steps"])), flush=True)
+
+
+if __name__ == "__main__":
+  main()
