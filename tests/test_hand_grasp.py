@@ -13,17 +13,19 @@ import torch
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.mdp.clip_reset import write_clip_state
 from coordex.mdp.hand_tracking import KinematicRootActionCfg
-from coordex.motion.clip import load_clip
+from coordex.mdp import manipulation
+from coordex.motion.clip import MotionFormatError, load_clip
 from coordex_tasks.robots import WUJI
 from coordex_tasks.tracking_hand.hand_library import PARKED_BELOW, build_hand_library
 
-DEMO = sorted((Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab").glob("*.npz"))[0]
+ASSETS = Path(__file__).resolve().parents[1] / "assets" / "demos"
+DEMO = sorted((ASSETS / "walkgrab").glob("*.npz"))[0]
 
 
 @pytest.fixture(scope="module")
 def library(tmp_path_factory) -> Path:
-  out = tmp_path_factory.mktemp("hand_grasp")
-  build_hand_library(DEMO, out, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), objects=True)
+  out = tmp_path_factory.mktemp("hand_grasp")  # hand_000: the demonstration, hand_001: it at 1.25x, hand_002: synthetic
+  build_hand_library(DEMO, out, seed=0, speeds=(1.0, 1.25), synthetic=1, synthetic_s=(3.0, 3.0), objects=True)
   return out
 
 
@@ -38,10 +40,16 @@ def env(library) -> ManagerBasedRlEnv:
 
 
 def test_library_keeps_the_demonstrations_bottle_and_parks_it_in_synthetic_clips(library, tmp_path):
-  demo, synthetic = load_clip(library / "hand_000.npz"), load_clip(library / "hand_001.npz")
+  demo, faster, synthetic = (load_clip(library / f"hand_00{k}.npz") for k in range(3))
   recorded = load_clip(DEMO, fps=60).objects["bottle"].root
   np.testing.assert_allclose(demo.objects["bottle"].root.pos, recorded.pos, atol=1e-6)
   np.testing.assert_allclose(demo.objects["bottle"].root.quat, recorded.quat, atol=1e-6)
+  # Re-timed with its hand: same path, 1.25 times as fast.
+  fast = faster.objects["bottle"].root
+  assert faster.num_frames == faster.robot.root.pos.shape[0] < demo.num_frames
+  np.testing.assert_allclose(fast.pos[0], recorded.pos[0], atol=1e-6)
+  np.testing.assert_allclose(fast.pos[-1], recorded.pos[-1], atol=1e-2)  # its last frame falls just short of the end
+  np.testing.assert_allclose(np.abs(fast.lin_vel).max(), 1.25 * np.abs(recorded.lin_vel).max(), rtol=0.15)
   parked = synthetic.objects["bottle"].root
   np.testing.assert_allclose(parked.pos[:, 2], synthetic.robot.root.pos[0, 2] - PARKED_BELOW, atol=1e-6)
   assert np.ptp(parked.pos, axis=0).max() == 0.0 and not parked.lin_vel.any()
@@ -59,19 +67,31 @@ def _behind(env) -> torch.Tensor:
 
 def test_the_bottle_follows_its_clip_like_the_wrist(env):
   env.reset(seed=0)
-  bottle = env.scene["bottle"]
-  a = bottle.root_qpos_adr
-  zero = torch.zeros(env.num_envs, env.action_manager.action_dim)
+  _at_grasp(env, frames_before_end=100)  # in the carry: the bottle moves with the hand
+  cmd, fingers = env.command_manager.terms["motion"], env.action_manager.terms["fingers"]
+  default = env.scene["robot"].default_joint_pos[:, fingers.joint_index]
+  a = env.scene["bottle"].root_qpos_adr
+  start = env.sim.qpos[:, a : a + 3].clone()
   for _ in range(40):
-    env.step(zero)
+    env.step((cmd.library.joint_pos[cmd.rows] - default) / fingers.scale)  # the fingers on their reference
+    assert env.episode_length_buf.gt(0).all()  # still the same episodes
     # Within the sag of gravity over one control step (1.4 mm) and the fingers' pushes.
     assert torch.linalg.norm(env.sim.qpos[:, a : a + 3] - _behind(env), dim=1).max() < 3e-3
+  assert torch.linalg.norm(env.sim.qpos[:, a : a + 3] - start, dim=1).min() > 0.02
 
 
-def test_an_object_the_library_lacks_is_refused(env):
+def test_an_object_the_library_lacks_is_refused(env, tmp_path):
   term = KinematicRootActionCfg(command="motion", object="fridge")
   with pytest.raises(ValueError, match="'fridge' is not a free object"):
     term.cls(env, term)
+  build_hand_library(DEMO, tmp_path / "plain", seed=0, speeds=(1.0,), synthetic=0)
+  cfg = make_task_cfg("HandGraspTracking")
+  cfg.device, cfg.scene.num_envs, cfg.commands.motion.motions = "cpu", 1, str(tmp_path / "plain")
+  with pytest.raises(MotionFormatError, match="has no object 'bottle'.*objects=true"):
+    ManagerBasedRlEnv(cfg)
+  fridge = sorted((ASSETS / "openfridge").glob("*.npz"))[0]  # the fridge's door is hinged: not parked
+  with pytest.raises(ValueError, match="free bodies only"):
+    build_hand_library(fridge, tmp_path / "fridge", speeds=(1.0,), synthetic=1, objects=True)
 
 
 def _at_grasp(env, frames_before_end: int = 20) -> None:
@@ -90,15 +110,17 @@ def test_the_force_term_pays_a_squeeze_and_not_an_open_hand(env):
   env.reset(seed=0)
   fingers = env.action_manager.terms["fingers"]
   default = env.scene["robot"].default_joint_pos[0, fingers.joint_index]
-  forces = {}
+  force = env.cfg.rewards.grasp_force
+  tips, term = {}, {}
   for name, values in (("open", {}), ("squeeze", WUJI.power_grasp)):
+    env.reset(seed=0)
     _at_grasp(env)
     action = ((torch.as_tensor(WUJI.pose(values), dtype=torch.float32) - default) / fingers.scale).expand(env.num_envs, -1)
-    force = env.cfg.rewards.grasp_force
-    total = 0.0
     for _ in range(10):
       env.step(action)
-      total += float(force.func(env, **force.params).mean())
-    forces[name] = total / 10
-  # The power grasp's targets lie past the bottle: every fingertip presses (the term clips at 2 N).
-  assert forces["squeeze"] > 1.5 and forces["open"] < 0.05, forces
+    tips[name] = manipulation.fingertip_force_magnitudes(env, force.params["hand"].tip_sensors)
+    term[name] = force.func(env, **force.params)
+  # The power grasp's targets lie past the bottle: every fingertip presses; the open hand none.
+  assert (tips["squeeze"] > 1.0).all() and (tips["open"] < 0.05).all(), tips
+  torch.testing.assert_close(term["squeeze"], tips["squeeze"].clamp(max=2.0).mean(dim=1))
+  assert (term["open"] < 0.05).all()

@@ -10,11 +10,13 @@ predicate holds while the body prior runs at zero residual and the hand is drive
     python tools/grip_check.py [prior=priors/hand_wuji/prior] [worlds=16] [steps=60] zero fixed:0.75 greedy:1
 
 Prints, per mode, the worlds grasped for at least 5/6 of the steps, the mean grasped steps and the
-share of episodes still running; greedy modes also the mean gap they reached [rad].
+share of episodes still running; greedy modes also the mean gap of the decoded targets [rad] (before
+the hand term's EMA, which smooths them toward the last target).
 """
 
 from __future__ import annotations
 
+import math
 import sys
 
 import torch
@@ -90,7 +92,8 @@ def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
       held += ((env.reward_manager.step_values["hold_bottle"] > 0) & alive).float()
   finally:
     hand.apply = apply
-  line = (f"{mode}: {int((held >= steps * 5 / 6).sum())} of {n} worlds grasped for {steps * 5 // 6}+ of {steps} steps, "
+  enough = math.ceil(steps * 5 / 6)
+  line = (f"{mode}: {int((held >= enough).sum())} of {n} worlds grasped for {enough}+ of {steps} steps, "
           f"mean {held.mean():.1f} steps, {alive.float().mean():.2f} still running")
   return line + (f", mean gap {sum(gaps) / len(gaps):.3f} rad" if gaps else "")
 
@@ -107,6 +110,9 @@ def main() -> None:
     else:
       _check(arg)
       modes.append(arg)
+  for key in ("worlds", "steps"):
+    if not opts[key].isdigit() or int(opts[key]) < 1:
+      raise SystemExit(f"error: {key}={opts[key]!r}: give a whole number of at least 1")
   for mode in modes or ["zero"]:  # a new env each, so that a mode's starts do not depend on the ones before
     torch.manual_seed(0)
     print(run(_env(opts["prior"], int(opts["worlds"])), mode, int(opts["steps"])), flush=True)

@@ -170,6 +170,12 @@ def grasp_force(env: Any, hand: HandObjectCfg, max_force: float = 2.0) -> torch.
   return _forces(env, hand).mean(dim=1).clamp(0.0, max_force)
 
 
+def tip_force(env: Any, hand: HandObjectCfg, max_force: float = 2.0) -> torch.Tensor:
+  """Mean over the fingertips of each one's force on the object [N], each clipped to [0, max_force]: it
+  pays every fingertip pressing, not one pressing hard (grasp_force clips the mean)."""
+  return _forces(env, hand).clamp(0.0, max_force).mean(dim=1)
+
+
 def palm_facing(env: Any, hand: HandObjectCfg, target_cos: float = 0.47, std: float = 0.25) -> torch.Tensor:
   """exp(-((cos a - target_cos) / std)^2), a the horizontal angle between the palm's normal and the
   direction from the palm to the object."""

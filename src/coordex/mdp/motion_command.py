@@ -40,8 +40,11 @@ class MotionCommand(CommandTerm):
       raise ValueError(f"anchor_body {cfg.anchor_body!r} must be one of body_names {list(cfg.body_names)}")
     ent = env.scene[cfg.entity]
     fps = round(1.0 / env.step_dt)
-    self.library = MotionLibrary(cfg.motions, env.scene, cfg.body_names, fps, env.device, prefix=f"{cfg.entity}/",
-                                 objects=tuple(cfg.objects), site_names=tuple(cfg.site_names))
+    try:
+      self.library = MotionLibrary(cfg.motions, env.scene, cfg.body_names, fps, env.device, prefix=f"{cfg.entity}/",
+                                   objects=tuple(cfg.objects), site_names=tuple(cfg.site_names))
+    except MotionFormatError as err:  # e.g. clips without an object to replay: say how to make the right ones
+      raise MotionFormatError(f"{err} ({cfg.make_hint})") from None
     self._entity = ent
     # Exact names, kept in the config's order: the library's columns follow that order too.
     self.body_ids = ent.body_ids[_positions(cfg.body_names, ent.body_names, "body", ent.name)]
@@ -249,6 +252,8 @@ class MotionCommandCfg(CommandTermCfg):
   and for evaluating whole clips."""
   uniform_ratio: float = 0.1
   """Share of the sampling weight spread evenly over all bins."""
+  make_hint: str = "coordex-demos records them: task=NAME out=..., or hand_library=demos/hand"
+  """How to make the clips this command reads (named when they are missing or lack an object)."""
 
   def preflight(self) -> None:
     """Cheap checks before an env is built: the clips named by `motions` exist (MotionFormatError)."""
@@ -256,8 +261,7 @@ class MotionCommandCfg(CommandTermCfg):
       motion_files(self.motions)
     except MotionFormatError as err:
       raise MotionFormatError(f"commands.motion.motions: {err} (give a folder of .npz clips, e.g. demos/walkgrab, "
-                              "or a list of files; coordex-demos records them: task=NAME out=..., or "
-                              "hand_library=demos/hand)") from None
+                              f"or a list of files; {self.make_hint})") from None
 
 
 def _positions(wanted: tuple[str, ...], names: list[str], kind: str, owner: str) -> list[int]:

@@ -5,6 +5,8 @@ Both return new MotionClips at the same fps that `save_clip` accepts; neither to
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from coordex.motion.clip import EntityMotion, MotionClip, RootMotion
@@ -63,5 +65,6 @@ def body_as_floating(clip: MotionClip, kinematics: MotionKinematics, body: str, 
   lin, ang = kinematics.velocity(body)
   robot = EntityMotion(tuple(joint_names), clip.robot.joint_pos[:, cols].copy(), clip.robot.joint_vel[:, cols].copy(),
                        RootMotion(pos.copy(), quat.copy(), lin.copy(), ang.copy()))
-  return MotionClip(clip.fps, robot, dict(clip.objects) if objects else {},
+  kept = {name: copy.deepcopy(motion) for name, motion in clip.objects.items()} if objects else {}
+  return MotionClip(clip.fps, robot, kept,
                     {**clip.meta, "floating_body": body, **(meta or {})})

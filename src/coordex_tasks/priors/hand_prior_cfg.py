@@ -14,7 +14,8 @@ its inputs are 60 (goal) and 27 (prior: wrist velocity 6, 7 joint positions, vel
 HandGraspPrior distills a HandGraspTracking teacher (the hand closing on the demonstrations' bottle) in
 its env, so the prior also sees fingers stalled on an object with their targets past them: the grip
 (coordex_tasks.tracking_hand.hand_grasp_env_cfg). Its teacher is a HandGraspTracking run
-(`agent.teacher=logs/hand_grasp_tracking/<run>`); the default is where one ships.
+(`agent.teacher=logs/hand_grasp_tracking/<run>`); none is shipped yet, so the default,
+policies/hand_grasp_tracking_wuji, is where one will go.
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ class HandPriorDex3Cfg(HandTrackingDex3Cfg, task="HandPriorDex3"):
 
 @dataclass
 class HandGraspPriorCfg(HandGraspTrackingCfg, task="HandGraspPrior"):
+  """HandPrior's distillation in HandGraspTracking's env (module docstring)."""
+
   observations: HandPriorObservations = field(default_factory=HandPriorObservations)
   agent: DistillationRunnerCfg = field(
     default_factory=lambda: hand_prior_agent("policies/hand_grasp_tracking_wuji", "hand_grasp_prior"))

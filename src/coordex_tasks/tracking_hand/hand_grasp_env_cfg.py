@@ -5,20 +5,22 @@ distilled from it cannot put a finger's target past a joint stalled on an object
 the grip (docs/walkgrab.md, "The hand prior does not squeeze"). The paper's hand teacher learns from
 hand-object motions; here the object comes along: the library keeps each demonstration's bottle
 (`coordex-demos hand_library=demos/hand_grasp objects=true`), and the bottle is written from the
-clip every control step, as the wrist is (`KinematicRootAction` with `object`). It does not fall
-and the fingers cannot push it away: the hand closes on it exactly where the demonstration's did.
+clip every control step, as the wrist is (`KinematicRootAction` with `object`). It does not fall,
+and within a step the fingers move it by a millimetre or two at most: the hand closes on it where
+the demonstration's did.
 
 The reference stays the recorded fingers, which lie on (and a little inside) the bottle where the
 demonstration pressed it: reaching them needs targets past the contact. One reward term is added,
-the mean fingertip force on the bottle (clipped at 2 N, weight 1; chosen: about a fifth of the
-tracking terms' sum at full tracking), which pays a grip that holds only while the fingers touch
-the bottle. Synthetic clips park the bottle 1 m below the palm. Observations are HandTracking's,
-so the teacher's and the prior's inputs do not see the bottle.
+the fingertips' mean force on the bottle, each fingertip's clipped at 2 N (`tip_force`, weight 0.5;
+chosen: at most 1 per step, a fifth of the positive tracking weights' sum of 5.05), which pays every
+fingertip pressing rather than one pressing hard. Synthetic clips park the bottle 1 m below the
+palm. Observations are HandTracking's, so the teacher's and the prior's inputs do not see the bottle.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from typing import TypeVar
 
 from coordex import mdp
 from coordex.managers import MetricTermCfg, RewardTermCfg, term
@@ -36,13 +38,15 @@ from coordex_tasks.tracking_hand.hand_tracking_env_cfg import (
   HandTrackingCommands,
   HandTrackingMetrics,
   HandTrackingRewards,
-  _finger_action,
-  _motion_command,
-  _hand_tracking_agent,
+  finger_action,
+  hand_motion_command,
+  hand_tracking_agent,
   hand_tracking_metrics,
   hand_tracking_rewards,
   hand_tracking_scene,
 )
+
+T = TypeVar("T")
 
 GRASP_OBJECT = "bottle"
 GRASP_LIBRARY = "demos/hand_grasp"
@@ -58,6 +62,8 @@ def hand_grasp_scene(hand_spec: HandSpec = WUJI) -> SceneCfg:
 
 
 def grasp_hand_object(hand_spec: HandSpec = WUJI) -> HandObjectCfg:
+  """The hand and the bottle, for the force terms. (rest_height, which HandObjectCfg asks of a free
+  object, is the demonstrations' table top; no term here measures lift.)"""
   return HandObjectCfg(
     object=GRASP_OBJECT, tip_sites=hand_spec.fingertip_sites, tip_sensors=hand_spec.tip_sensors,
     palm_site=hand_spec.palm_site, palm_body=hand_spec.palm_body, palm_normal=hand_spec.palm_normal,
@@ -66,8 +72,9 @@ def grasp_hand_object(hand_spec: HandSpec = WUJI) -> HandObjectCfg:
 
 
 def _grasp_command(hand_spec: HandSpec) -> mdp.MotionCommandCfg:
-  command = _motion_command(hand_spec, GRASP_LIBRARY)
+  command = hand_motion_command(hand_spec, GRASP_LIBRARY)
   command.objects = (GRASP_OBJECT,)
+  command.make_hint = f"coordex-demos hand_library={GRASP_LIBRARY} objects=true makes them, with the bottle"
   return command
 
 
@@ -82,33 +89,31 @@ class HandGraspActions(HandTrackingActions):
   """Writes the bottle from the clip, like the wrist."""
 
 
+def _extended(cls: type[T], base, **extra) -> T:
+  """`cls` (a subclass of base's dataclass) holding base's fields and `extra`."""
+  return cls(**{f.name: getattr(base, f.name) for f in fields(base)}, **extra)
+
+
 @dataclass
 class HandGraspRewards(HandTrackingRewards):
   grasp_force: RewardTermCfg | None = None
-  """Mean fingertip force on the bottle [N], clipped at 2 N (weight 1, chosen)."""
+  """The fingertips' mean force on the bottle, each clipped at 2 N [N] (weight 0.5, chosen)."""
 
 
 def hand_grasp_rewards(hand_spec: HandSpec) -> HandGraspRewards:
-  base = hand_tracking_rewards(hand_spec)
-  return HandGraspRewards(
-    **{f.name: getattr(base, f.name) for f in fields(base)},
-    grasp_force=RewardTermCfg(func=ho.grasp_force, weight=1.0,
-                              params={"hand": grasp_hand_object(hand_spec), "max_force": 2.0}),
-  )
+  return _extended(HandGraspRewards, hand_tracking_rewards(hand_spec), grasp_force=RewardTermCfg(
+    func=ho.tip_force, weight=0.5, params={"hand": grasp_hand_object(hand_spec), "max_force": 2.0}))
 
 
 @dataclass
 class HandGraspMetrics(HandTrackingMetrics):
   tip_force_n: MetricTermCfg | None = None
-  """Mean fingertip force on the bottle [N] (clipped at 10 N), per episode."""
+  """The fingertips' mean force on the bottle [N] (each clipped at 10 N), per episode."""
 
 
 def hand_grasp_metrics(hand_spec: HandSpec) -> HandGraspMetrics:
-  base = hand_tracking_metrics(hand_spec)
-  return HandGraspMetrics(
-    **{f.name: getattr(base, f.name) for f in fields(base)},
-    tip_force_n=MetricTermCfg(func=ho.grasp_force, params={"hand": grasp_hand_object(hand_spec), "max_force": 10.0}),
-  )
+  return _extended(HandGraspMetrics, hand_tracking_metrics(hand_spec), tip_force_n=MetricTermCfg(
+    func=ho.tip_force, params={"hand": grasp_hand_object(hand_spec), "max_force": 10.0}))
 
 
 def _hand_grasp_sim() -> SimCfg:
@@ -118,10 +123,13 @@ def _hand_grasp_sim() -> SimCfg:
 
 @dataclass
 class HandGraspTrackingCfg(HandTrackingCfg, task="HandGraspTracking"):
+  """HandTracking with the demonstrations' bottle in the hand (module docstring); start it from the shipped
+  hand teacher: `init=policies/hand_tracking_wuji` (an init= run starts at agent.init_learning_rate)."""
+
   scene: SceneCfg = field(default_factory=hand_grasp_scene)
   sim: SimCfg = field(default_factory=_hand_grasp_sim)
   commands: HandGraspCommands = field(default_factory=HandGraspCommands)
-  actions: HandGraspActions = field(default_factory=lambda: HandGraspActions(fingers=_finger_action(WUJI)))
+  actions: HandGraspActions = field(default_factory=lambda: HandGraspActions(fingers=finger_action(WUJI)))
   rewards: HandGraspRewards = field(default_factory=lambda: hand_grasp_rewards(WUJI))
   metrics: HandGraspMetrics = field(default_factory=lambda: hand_grasp_metrics(WUJI))
-  agent: PpoRunnerCfg = field(default_factory=lambda: _hand_tracking_agent("hand_grasp_tracking"))
+  agent: PpoRunnerCfg = field(default_factory=lambda: hand_tracking_agent("hand_grasp_tracking"))

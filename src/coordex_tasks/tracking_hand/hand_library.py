@@ -13,8 +13,8 @@ grasps:
   (up to 6 cm and 0.3 rad, 0.1-0.5 Hz) while the fingers move through a random sequence of hand
   poses (open, power grasp, pre-shape, pinch, hook), each reached with a smooth step in
   0.3-0.8 s and held 0.3-1.0 s, with small per-joint offsets; everything inside the joint ranges.
-  Synthetic clips are kinematic references (there is no object): the hand teacher tracks them
-  with a kinematic wrist.
+  Synthetic clips are kinematic references with nothing to touch: the hand teacher tracks them
+  with a kinematic wrist (with `objects`, the demonstrations' objects are parked out of reach).
 
 Each clip is a valid reference-motion file whose robot is the floating hand (`HandSpec.floating`).
 """
@@ -78,7 +78,7 @@ def _on_hand(clip: MotionClip, hand: HandSpec) -> MotionClip:
     np.concatenate([clip.robot.joint_vel[:, body], np.gradient(fingers, axis=0) * clip.fps], axis=1).astype(np.float32),
     clip.robot.root,
   )
-  return MotionClip(clip.fps, robot, {}, {**clip.meta, "fingers_retargeted_from": source.name})
+  return MotionClip(clip.fps, robot, clip.objects, {**clip.meta, "fingers_retargeted_from": source.name})
 
 
 FINGERS = typing.get_args(HandLibraryFingers)
@@ -107,15 +107,33 @@ def demonstration_hand_clips(source, speeds: tuple[float, ...], scene: Scene | N
   if fingers not in FINGERS:
     raise ValueError(f"fingers={fingers!r}: give one of {FINGERS}")
   scene = scene or _robot_scene(hand)
+  paths = motion_files(source)
+  loaded = [load_clip(path, fps=60) for path in paths]
+  if objects:
+    _check_objects(paths, loaded)
   out = []
-  for path in motion_files(source):
-    clip = load_clip(path, fps=60)
+  for path, clip in zip(paths, loaded):
     clip = _on_hand(_with_commanded_fingers(clip) if fingers == "commanded" else clip, hand)
     kin = forward_kinematics(clip, scene.mj_model)
     floating = body_as_floating(clip, kin, hand.palm_body, hand.joint_names, meta={"source": path.name},
                                 objects=objects)
     out += [floating if speed == 1.0 else retime(floating, speed) for speed in speeds]
   return out
+
+
+def _check_objects(paths, clips: list[MotionClip]) -> None:
+  """Objects to keep must be the same free bodies in every demonstration (synthetic clips park them)."""
+  names = sorted(clips[0].objects)
+  if not names:
+    raise ValueError(f"objects=true: the demonstrations ({paths[0].parent}) carry no objects to keep")
+  for path, clip in zip(paths, clips):
+    if sorted(clip.objects) != names:
+      raise ValueError(f"objects=true needs the same objects in every demonstration: {path.name} has "
+                       f"{sorted(clip.objects)}, {paths[0].name} {names}")
+    jointed = [n for n, m in clip.objects.items() if m.root is None or len(m.joint_names)]
+    if jointed:
+      raise ValueError(f"objects=true keeps free bodies only; {path.name}'s {jointed} have joints or no free root "
+                       "(a fridge door is not parked out of reach)")
 
 
 def _quat_from_rotvec(r: np.ndarray) -> np.ndarray:
@@ -210,9 +228,6 @@ def build_hand_library(source, out: Path, seed: int = 0, speeds: tuple[float, ..
   limits = _finger_limits(scene.mj_model, hand)
   clips = demonstration_hand_clips(source, speeds, scene, hand, fingers, objects)
   names = sorted(clips[0].objects) if clips else []
-  if any(sorted(c.objects) != names for c in clips):
-    raise ValueError(f"objects=True needs every demonstration in {source} to carry the same objects; "
-                     f"found {sorted({tuple(sorted(c.objects)) for c in clips})}")
   rng = np.random.default_rng(seed)
   for _ in range(synthetic):
     donor = clips[rng.integers(len(clips))]

@@ -67,7 +67,7 @@ def hand_tracking_scene(hand_spec: HandSpec = WUJI) -> SceneCfg:
   return SceneCfg(num_envs=8192, entities={"robot": hand_spec.floating()}, ground=False)
 
 
-def _motion_command(hand_spec: HandSpec, motions: str = "demos/hand") -> mdp.MotionCommandCfg:
+def hand_motion_command(hand_spec: HandSpec, motions: str = "demos/hand") -> mdp.MotionCommandCfg:
   return mdp.MotionCommandCfg(
     motions=motions, body_names=hand_spec.keypoint_bodies, site_names=hand_spec.fingertip_sites,
     anchor_body=hand_spec.palm_body, command_joints=hand_spec.joint_names,
@@ -76,16 +76,16 @@ def _motion_command(hand_spec: HandSpec, motions: str = "demos/hand") -> mdp.Mot
 
 @dataclass
 class HandTrackingCommands:
-  motion: mdp.MotionCommandCfg = field(default_factory=lambda: _motion_command(WUJI))
+  motion: mdp.MotionCommandCfg = field(default_factory=lambda: hand_motion_command(WUJI))
 
 
-def _finger_action(hand_spec: HandSpec) -> mdp.JointPositionActionCfg:
+def finger_action(hand_spec: HandSpec) -> mdp.JointPositionActionCfg:
   return mdp.JointPositionActionCfg(joint_names=hand_spec.joint_names, scale=0.5, clip_to_joint_range=True)
 
 
 @dataclass
 class HandTrackingActions:
-  fingers: mdp.JointPositionActionCfg = field(default_factory=lambda: _finger_action(WUJI))
+  fingers: mdp.JointPositionActionCfg = field(default_factory=lambda: finger_action(WUJI))
   wrist: hand.KinematicRootActionCfg = term(hand.KinematicRootActionCfg, command="motion")
 
 
@@ -231,7 +231,7 @@ def _hand_tracking_sim() -> SimCfg:
   return grasp_sim_cfg(nconmax=32, njmax=128, reset_forward="kinematics")
 
 
-def _hand_tracking_agent(experiment_name: str = "hand_tracking") -> PpoRunnerCfg:
+def hand_tracking_agent(experiment_name: str = "hand_tracking") -> PpoRunnerCfg:
   agent = body_tracking_agent()  # the paper: PPO as for the body teacher
   agent.experiment_name = experiment_name
   return agent
@@ -250,7 +250,7 @@ class HandTrackingCfg(TaskCfg, task="HandTracking"):
   terminations: HandTrackingTerminations = field(default_factory=HandTrackingTerminations)
   events: HandTrackingEvents = field(default_factory=HandTrackingEvents)
   metrics: HandTrackingMetrics = field(default_factory=lambda: hand_tracking_metrics(WUJI))
-  agent: PpoRunnerCfg = field(default_factory=_hand_tracking_agent)
+  agent: PpoRunnerCfg = field(default_factory=hand_tracking_agent)
   cpu_num_envs: int = 16
 
 
@@ -261,10 +261,10 @@ class HandTrackingDex3Cfg(HandTrackingCfg, task="HandTrackingDex3"):
 
   scene: SceneCfg = field(default_factory=lambda: hand_tracking_scene(DEX3))
   commands: HandTrackingCommands = field(
-    default_factory=lambda: HandTrackingCommands(motion=_motion_command(DEX3, "demos/hand_dex3")))
-  actions: HandTrackingActions = field(default_factory=lambda: HandTrackingActions(fingers=_finger_action(DEX3)))
+    default_factory=lambda: HandTrackingCommands(motion=hand_motion_command(DEX3, "demos/hand_dex3")))
+  actions: HandTrackingActions = field(default_factory=lambda: HandTrackingActions(fingers=finger_action(DEX3)))
   rewards: HandTrackingRewards = field(default_factory=lambda: hand_tracking_rewards(DEX3))
   terminations: HandTrackingTerminations = field(
     default_factory=lambda: HandTrackingTerminations(keypoint_error=_keypoint_error(DEX3)))
   metrics: HandTrackingMetrics = field(default_factory=lambda: hand_tracking_metrics(DEX3))
-  agent: PpoRunnerCfg = field(default_factory=lambda: _hand_tracking_agent("hand_tracking_dex3"))
+  agent: PpoRunnerCfg = field(default_factory=lambda: hand_tracking_agent("hand_tracking_dex3"))
