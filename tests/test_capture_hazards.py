@@ -25,8 +25,8 @@ def hand_clips(tmp_path_factory) -> Path:
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
   out = tmp_path_factory.mktemp("hand")
-  build_hand_library(DEMO, out, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(2.0, 2.0))
-  return out
+  build_hand_library(DEMO, out, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(2.0, 2.0), objects=True)
+  return out  # with the bottle, which HandGraspTracking needs and HandTracking ignores
 
 
 MANAGERS = ("command_manager", "action_manager", "termination_manager", "reward_manager", "metrics_manager")
@@ -60,13 +60,13 @@ def _snapshot(env: ManagerBasedRlEnv) -> dict[str, int]:
 
 
 @pytest.mark.parametrize("task", [
-  "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "BodyPrior", "HandPrior", "WalkGrab",
+  "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "HandGraspTracking", "BodyPrior", "HandPrior", "WalkGrab",
   "WalkGrabAllJoint", "WalkGrabMonolithic", "WalkPickTurn", "OpenFridge",
 ])
 def test_the_captured_step_reads_nothing_on_the_host_and_keeps_its_state_in_place(task, tiny_priors, hand_clips):
   overrides = [f"scene.num_envs={NUM_ENVS}", "device=cpu", "episode_length_s=0.15"]
   cfg = make_task_cfg(task)
-  if task in ("HandTracking", "HandPrior"):
+  if task in ("HandTracking", "HandGraspTracking", "HandPrior"):
     overrides.append(f"commands.motion.motions={hand_clips}")
   if hasattr(cfg.actions, "body") and hasattr(cfg.actions.body, "prior"):
     overrides.append(f"actions.body.prior={tiny_priors['body']}")

@@ -124,3 +124,24 @@ def test_the_force_term_pays_a_squeeze_and_not_an_open_hand(env):
   assert (tips["squeeze"] > 1.0).all() and (tips["open"] < 0.05).all(), tips
   torch.testing.assert_close(term["squeeze"], tips["squeeze"].clamp(max=2.0).mean(dim=1))
   assert (term["open"] < 0.05).all()
+
+
+def test_the_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab(library, tmp_path):
+  """HandGraspTracking from the shipped hand teacher, HandGraspPrior from that run, WalkGrab on its prior:
+  two iterations each, the tiny configuration of the GPU chain."""
+  from coordex.assets import resolve_asset_path
+  from coordex.train.overrides import apply_overrides
+  from coordex.train.runner import train
+
+  tiny = ["scene.num_envs=2", "agent.max_iterations=2", "agent.num_steps_per_env=8", "device=cpu",
+          f"commands.motion.motions={library}"]
+  teacher = train(apply_overrides(make_task_cfg("HandGraspTracking"), tiny), tiny, log_root=tmp_path, export_onnx=False,
+                  init=resolve_asset_path("policies/hand_tracking_wuji"))
+  prior_overrides = [*tiny, f"agent.teacher={teacher}"]
+  prior = train(apply_overrides(make_task_cfg("HandGraspPrior"), prior_overrides), prior_overrides, log_root=tmp_path)
+  cfg = apply_overrides(make_task_cfg("WalkGrab"), ["scene.num_envs=1", "device=cpu", f"actions.hand.prior={prior}/prior"])
+  env = ManagerBasedRlEnv(cfg)
+  env.reset()
+  env.step(torch.zeros(1, env.action_manager.action_dim))
+  assert env.action_manager.terms["hand"].prior.spec.latent_dim == 12
+  assert torch.isfinite(env.action_manager.terms["hand"].target).all()
