@@ -216,3 +216,32 @@ def test_the_hand_library_takes_recorded_or_commanded_fingers_and_refuses_others
   assert cfg.stage("hand_library").fingers == "commanded"
   with pytest.raises(PipelineError, match=r"hand_library.fingers is one of recorded, commanded"):
     apply_stage_settings(walkgrab_pipeline(), ["hand_library.fingers=measured"])
+
+
+def test_the_grasp_hand_preset_trains_the_hand_stages_that_close_on_the_bottle(tmp_path):
+  root = tmp_path / "walkgrab"
+  pipeline_cli.main(["task=WalkGrab", "preset=tiny,grasp_hand", f"root={root}", "device=cpu",
+                     "shipped=leg_controller,demos,body_teacher,body_prior"])
+  table = {r["stage"]: r for r in json.loads((root / "stages.json").read_text())}
+  assert all(r["state"] in ("done", "shipped") for r in table.values())
+  assert table["hand_teacher"]["state"] == table["hand_prior"]["state"] == table["walkgrab"]["state"] == "done"
+  library = json.loads((Path(table["hand_library"]["artifact"]) / "library.json").read_text())
+  assert library["objects"] == ["bottle"]
+  teacher = json.loads((Path(table["hand_teacher"]["artifact"]) / "task.json").read_text())
+  assert teacher["task"] == "HandGraspTracking" and teacher["init"]["checkpoint"].startswith(
+    "assets/policies/hand_tracking_wuji/model_")
+  prior = json.loads((Path(table["hand_prior"]["artifact"]) / "task.json").read_text())
+  assert prior["task"] == "HandGraspPrior"
+  walkgrab = json.loads((Path(table["walkgrab"]["artifact"]) / "task.json").read_text())
+  assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in walkgrab["overrides"]
+
+
+def test_stage_tasks_and_switches_are_checked():
+  from coordex_tasks.pipelines import walkgrab_pipeline
+
+  cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_library.objects=true", "hand_teacher.task=HandGraspTracking"])
+  assert cfg.stage("hand_library").objects is True and cfg.stage("hand_teacher").task == "HandGraspTracking"
+  with pytest.raises(PipelineError, match=r"hand_library.objects is true or false"):
+    apply_stage_settings(walkgrab_pipeline(), ["hand_library.objects=yes"])
+  with pytest.raises(PipelineError, match=r"no registered task 'HandGrab'"):
+    apply_stage_settings(walkgrab_pipeline(), ["hand_teacher.task=HandGrab"])

@@ -84,8 +84,18 @@ def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | No
   )
 
 
+GRASP_HAND = {
+  "hand_library": ("objects=true",),
+  "hand_teacher": ("task=HandGraspTracking", "init=policies/hand_tracking_wuji"),
+  "hand_prior": ("task=HandGraspPrior",),
+}
+"""The hand stages that close on the demonstrations' bottle (coordex_tasks.tracking_hand.hand_grasp_env_cfg)."""
+
+
 def walkgrab_pipeline() -> PipelineCfg:
-  return _task_pipeline("WalkGrab", "walkgrab")
+  cfg = _task_pipeline("WalkGrab", "walkgrab")
+  cfg.presets["grasp_hand"] = GRASP_HAND
+  return cfg
 
 
 def walkpickturn_pipeline() -> PipelineCfg:

@@ -8,7 +8,9 @@ is skipped, an unfinished training stage resumes from its checkpoint, and max_mi
 invocation: run the same line again to continue. shipped= names the stages whose artifact under
 assets/ stands in (default: the task's stage-1 data; `all`: every stage that has one). Prints the
 stage table and writes it to root/stages.json. preset=tiny runs every stage with a few worlds and
-iterations (minutes on a CPU). Stage settings: body_teacher.scene.num_envs=8, demos.num=10, ...
+iterations (minutes on a CPU); presets combine (preset=tiny,grasp_hand). WalkGrab's grasp_hand preset
+makes the hand stages HandGraspTracking and HandGraspPrior, on a library that keeps the bottle.
+Stage settings: body_teacher.scene.num_envs=8, demos.num=10, hand_teacher.task=..., ...
 """
 
 from __future__ import annotations
@@ -49,11 +51,10 @@ def main(argv: list[str] | None = None) -> None:
   root = output_folder("root", opts["root"] or f"pipelines/{task}")
   try:
     cfg = make_pipeline(task)
-    if opts["preset"]:
-      if opts["preset"] not in cfg.presets:
-        raise PipelineError(f"preset={opts['preset']!r}: the {task} pipeline has presets {sorted(cfg.presets)}")
-      preset = [f"{stage}.{item}" for stage, items in cfg.presets[opts["preset"]].items() for item in items]
-      apply_stage_settings(cfg, preset)
+    for name in filter(None, (opts["preset"] or "").split(",")):
+      if name not in cfg.presets:
+        raise PipelineError(f"preset={name!r}: the {task} pipeline has presets {sorted(cfg.presets)}")
+      apply_stage_settings(cfg, [f"{stage}.{item}" for stage, items in cfg.presets[name].items() for item in items])
     apply_stage_settings(cfg, settings)
     check_stage_settings(cfg)
     shipped = _shipped(opts["shipped"], cfg)

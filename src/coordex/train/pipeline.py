@@ -68,9 +68,11 @@ class HandLibraryStage(Stage):
   seed: int = 0
   fingers: HandLibraryFingers = "recorded"
   """The demonstrations' finger joints as recorded, or the targets their operator commanded ("commanded")."""
+  objects: bool = False
+  """Keep the demonstrations' objects in the clips (HandGraspTracking's library)."""
   build: Callable[..., dict] | None = None
-  """build(source, out, seed=, synthetic=, fingers=) -> summary with 'clips' and 'seconds' (the hand's library
-  builder, given by the task's pipeline)."""
+  """build(source, out, seed=, synthetic=, fingers=, objects=) -> summary with 'clips' and 'seconds' (the
+  hand's library builder, given by the task's pipeline)."""
 
 
 @dataclass
@@ -131,7 +133,8 @@ def make_pipeline(task: str) -> PipelineCfg:
 def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   """`<stage>.<key>=<value>`: a field of a demo or hand-library stage (num, seed, ...), or a key=value
   of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation, `init`
-  for training: the weights a new run starts from, `none` for none)."""
+  for training: the weights a new run starts from, `none` for none; `task` for training: the registered
+  task the stage trains, e.g. hand_teacher.task=HandGraspTracking)."""
   stages = {s.name: s for s in cfg.stages}
   for item in settings:
     head, sep, value = item.partition("=")
@@ -146,6 +149,13 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
         raise PipelineError(f"{item!r}: {name}.init takes a run, a shipped policy (policies/...) or none")
       stage.init = None if value == "none" else value
       continue
+    if isinstance(stage, TrainStage) and key == "task":
+      from coordex.envs.registry import list_tasks
+
+      if value not in list_tasks():
+        raise PipelineError(f"{item!r}: no registered task {value!r}; tasks: {', '.join(list_tasks())}")
+      stage.task = value
+      continue
     if isinstance(stage, (TrainStage, EvalStage)) and not (isinstance(stage, EvalStage) and key == "episodes"):
       stage.overrides = (*stage.overrides, f"{key}={value}")
       continue
@@ -154,6 +164,11 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
       raise PipelineError(f"{item!r}: stage {name!r} ({type(stage).__name__}) has no setting {key!r}; it has "
                           f"{sorted(fields)}")
     current = getattr(stage, key)
+    if isinstance(current, bool):
+      if value not in ("true", "false"):
+        raise PipelineError(f"{item!r}: {name}.{key} is true or false")
+      setattr(stage, key, value == "true")
+      continue
     hint = typing.get_type_hints(type(stage))[key]
     choices = typing.get_args(hint) if typing.get_origin(hint) is Literal else ()
     if choices and value not in choices:
@@ -374,7 +389,7 @@ class Pipeline:
       raise PipelineError(f"stage {stage.name!r} has no library builder (HandLibraryStage.build)")
     out = self._fresh_folder(stage)
     summary = stage.build(self.resolve(stage.source, stage.name), out, seed=stage.seed, synthetic=stage.synthetic,
-                          fingers=stage.fingers)
+                          fingers=stage.fingers, objects=stage.objects)
     rec.artifact, rec.metric = str(out), f"{summary['clips']} clips, {summary['seconds']:.0f} s"
     return True
 
