@@ -221,6 +221,16 @@ def test_run_paths_without_a_checkpoint_or_run_file_and_zero_worlds_are_refused_
   assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "loose"] and len(list(loose.iterdir())) == 1
 
 
+def test_shipped_runs_are_named_from_anywhere_and_a_wrong_name_says_where_it_looked(tmp_path, monkeypatch):
+  from coordex.cli.args import load_run
+
+  monkeypatch.chdir(tmp_path)  # no policies/ here: the name is looked up under assets/
+  checkpoint, info = load_run("init", "policies/g1_velocity")
+  assert checkpoint == POLICIES / "g1_velocity" / "model_993.pt" and info["task"] == "G1Velocity"
+  _fails(train_cli.main, ["task=Cartpole", "init=policies/no_such_policy"], "init=policies/no_such_policy",
+         "under assets/")
+
+
 def test_a_name_the_scene_lacks_and_weights_that_do_not_fit_leave_no_run_folder(tmp_path):
   """Joint names resolve when the env is built: a typo there is one line (exit 1), as is init= from a run of
   other sizes, and neither leaves a run folder behind for a later resume= to pick up."""

@@ -20,6 +20,7 @@ import traceback
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from coordex.assets import resolve_asset_path
 from coordex.envs.registry import TaskCfg, list_tasks, make_task_cfg
 from coordex.sim.devices import default_device
 from coordex.train.checkpoint import latest_checkpoint, read_run_info
@@ -196,12 +197,14 @@ def check_device(text: str) -> None:
 
 
 def load_run(option: str, value: str | None) -> tuple[Path, dict]:
-  """The checkpoint that a checkpoint=/resume= option names (a model_<it>.pt or its run folder) and its run info."""
+  """The checkpoint that a checkpoint=/resume=/init= option names (a model_<it>.pt or its run folder, or a
+  shipped one by its name under assets/, e.g. policies/g1_velocity) and its run info."""
   if not value:
     raise UsageError(f"give {option}=PATH (a model_<it>.pt or its run folder)")
-  path = Path(value)
+  path = resolve_asset_path(value)
   if not path.exists():
-    raise UsageError(f"{option}={path} does not exist; give a run folder or a model_<it>.pt file")
+    raise UsageError(f"{option}={value} does not exist here or under assets/; give a run folder, a model_<it>.pt "
+                     "file or a shipped policy (policies/...)")
   if path.is_file() and path.suffix != ".pt":
     hint = " (an exported .onnx policy runs outside coordex)" if path.suffix == ".onnx" else ""
     raise UsageError(f"{option}={path} is a {path.suffix or 'suffix-less'} file, not a checkpoint; give its run folder "
