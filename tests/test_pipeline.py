@@ -236,11 +236,22 @@ def test_the_grasp_hand_preset_trains_the_hand_stages_that_close_on_the_bottle(t
   assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in walkgrab["overrides"]
 
 
-def test_stage_tasks_and_switches_are_checked():
+def test_stage_tasks_and_switches_are_checked(tmp_path):
   from coordex_tasks.pipelines import walkgrab_pipeline
 
   cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_library.objects=true", "hand_teacher.task=HandGraspTracking"])
   assert cfg.stage("hand_library").objects is True and cfg.stage("hand_teacher").task == "HandGraspTracking"
+  # The free-space teacher stood in for HandTracking, not for the task the stage now trains; shipped= sets one.
+  assert cfg.stage("hand_teacher").shipped is None and cfg.stage("body_teacher").shipped is not None
+  cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_teacher.task=HandTracking", "hand_prior.shipped=none",
+                                                   "body_prior.shipped=priors/body_walkgrab"])
+  assert cfg.stage("hand_teacher").shipped == "policies/hand_tracking_wuji" and cfg.stage("hand_prior").shipped is None
+  assert cfg.stage("body_prior").shipped == "priors/body_walkgrab"
+  with pytest.raises(PipelineError, match=r"have no shipped artifact"):
+    _pipeline(apply_stage_settings(walkgrab_pipeline(), ["hand_prior.task=HandGraspPrior"]), tmp_path,
+              shipped=("hand_prior",))
+  with pytest.raises(PipelineError, match=r"hand_teacher.shipped takes a shipped run"):
+    apply_stage_settings(walkgrab_pipeline(), ["hand_teacher.shipped="])
   with pytest.raises(PipelineError, match=r"hand_library.objects is true or false"):
     apply_stage_settings(walkgrab_pipeline(), ["hand_library.objects=yes"])
   with pytest.raises(PipelineError, match=r"no registered task 'HandGrab'"):

@@ -134,7 +134,8 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   """`<stage>.<key>=<value>`: a field of a demo or hand-library stage (num, seed, ...), or a key=value
   of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation, `init`
   for training: the weights a new run starts from, `none` for none; `task` for training: the registered
-  task the stage trains, e.g. hand_teacher.task=HandGraspTracking)."""
+  task the stage trains, e.g. hand_teacher.task=HandGraspTracking, which drops a shipped stand-in of
+  another task; `shipped` for training: the run under assets/ that `shipped=` puts in its place)."""
   stages = {s.name: s for s in cfg.stages}
   for item in settings:
     head, sep, value = item.partition("=")
@@ -154,7 +155,15 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
 
       if value not in list_tasks():
         raise PipelineError(f"{item!r}: no registered task {value!r}; tasks: {', '.join(list_tasks())}")
+      if value != stage.task:
+        stage.shipped = None  # its stand-in is a run of the task it had
       stage.task = value
+      continue
+    if isinstance(stage, TrainStage) and key == "shipped":
+      if not value:
+        raise PipelineError(f"{item!r}: {name}.shipped takes a shipped run under assets/ (policies/..., priors/...) "
+                            "or none")
+      stage.shipped = None if value == "none" else value
       continue
     if isinstance(stage, (TrainStage, EvalStage)) and not (isinstance(stage, EvalStage) and key == "episodes"):
       stage.overrides = (*stage.overrides, f"{key}={value}")
