@@ -81,7 +81,7 @@ def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
         opt = torch.optim.Adam([u], lr=0.3)
         for _ in range(30):
           target = (default + hand.action_scale * hand.prior(obs, hand.cfg.residual_scale * bound * torch.tanh(u)))
-          gap = ((target.clamp(hand._low, hand._high) - q) * sign).mean(1)
+          gap = ((target.clamp(*hand.joint_range) - q) * sign).mean(1)
           opt.zero_grad()
           (-gap.sum()).backward()
           opt.step()

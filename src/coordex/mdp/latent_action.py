@@ -64,6 +64,11 @@ class LatentPriorAction(ActionTerm):
   def action_dim(self) -> int:
     return self.prior.spec.latent_dim
 
+  @property
+  def joint_range(self) -> tuple[torch.Tensor, torch.Tensor]:
+    """The driven joints' lower and upper limits (the targets are kept inside them when the prior says so)."""
+    return self._low, self._high
+
   def _check_layout(self) -> None:
     """The env's prior-input group must be the prior's layout, term by term (once, when the env exists)."""
     manager = getattr(self.env, "observation_manager", None)
