@@ -61,8 +61,9 @@ def test_shipped_g1_velocity_policy_walks_at_the_commanded_speed():
   _assert_onnx_acts_like_the_checkpoint("g1_velocity", policy, obs)
 
 
-def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving():
-  """The G1 + WUJI leg controller tracks 0.4 m/s and 0.5 rad/s while its arms and fingers wander."""
+def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving(tmp_path):
+  """The G1 + WUJI leg controller tracks 0.4 m/s and 0.5 rad/s while its arms and fingers wander; its
+  exported ONNX acts alike."""
   checkpoint, info = load_run("checkpoint", str(POLICIES / "g1_wuji_velocity"))
   cfg = build_task_cfg(info["task"], info["overrides"] + [
     "device=cpu", "scene.num_envs=4", "events.push_robot=None",
@@ -70,7 +71,7 @@ def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving():
     "commands.base_velocity.ang_vel_z=[0.5,0.5]", "commands.base_velocity.rel_standing_envs=0.0",
   ])
   env = ManagerBasedRlEnv(cfg)
-  vec_env, policy = load_policy(env, cfg, checkpoint, info)
+  vec_env, policy, module = _teacher(env, cfg, checkpoint, info)
   obs = vec_env.get_observations()
   forward, yaw_rate = [], []
   with torch.inference_mode():
@@ -84,7 +85,8 @@ def test_shipped_leg_controller_walks_and_turns_with_the_hand_moving():
   mean_yaw = torch.stack(yaw_rate).mean(dim=0)
   assert torch.all((mean_forward - 0.4).abs() < 0.15), f"forward speed {mean_forward.tolist()} against 0.4 m/s"
   assert torch.all((mean_yaw - 0.5).abs() < 0.15), f"yaw rate {mean_yaw.tolist()} against 0.5 rad/s"
-  _assert_onnx_acts_like_the_checkpoint("g1_wuji_velocity", policy, obs)
+  onnx = export_policy_onnx(env, cfg.task_name, module, tmp_path / "policy.onnx")
+  _assert_onnx_acts_like_the_checkpoint("g1_wuji_velocity", policy, obs, onnx)
 
 
 def _rollout_metrics(env, vec_env, policy, steps: int) -> tuple[dict[str, float], dict]:

@@ -7,7 +7,7 @@ predicate holds while the body prior runs at zero residual and the hand is drive
     greedy:B       each step, the hand residual in [-B, B]^12 (30 Adam steps through the decoder) that
                    puts the targets furthest past the joints in the closing direction
 
-    python tools/grip_check.py [prior=priors/hand_wuji/prior] [worlds=16] [steps=60] zero fixed:0.75 greedy:1
+    python tools/grip_check.py [prior=priors/hand_wuji_grasp/prior] [worlds=16] [steps=60] zero fixed:0.75 greedy:1
 
 Prints, per mode, the worlds grasped for at least 5/6 of the steps, the mean grasped steps and the
 share of episodes still running; greedy modes also the mean gap of the decoded targets [rad] (before
@@ -99,7 +99,7 @@ def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
 
 
 def main() -> None:
-  opts = {"prior": "priors/hand_wuji/prior", "worlds": "16", "steps": "60"}
+  opts = {"prior": "priors/hand_wuji_grasp/prior", "worlds": "16", "steps": "60"}
   modes = []
   for arg in sys.argv[1:]:
     key, sep, value = arg.partition("=")

@@ -86,8 +86,9 @@ def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | No
 
 GRASP_HAND = {
   "hand_library": ("objects=true",),
-  "hand_teacher": ("task=HandGraspTracking", "init=policies/hand_tracking_wuji"),
-  "hand_prior": ("task=HandGraspPrior",),
+  "hand_teacher": ("task=HandGraspTracking", "init=policies/hand_tracking_wuji",
+                   "shipped=policies/hand_grasp_tracking_wuji"),
+  "hand_prior": ("task=HandGraspPrior", "shipped=priors/hand_wuji_grasp"),
 }
 """The hand stages that close on the demonstrations' bottle (coordex_tasks.tracking_hand.hand_grasp_env_cfg)."""
 

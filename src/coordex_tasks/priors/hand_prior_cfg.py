@@ -14,8 +14,8 @@ its inputs are 60 (goal) and 27 (prior: wrist velocity 6, 7 joint positions, vel
 HandGraspPrior distills a HandGraspTracking teacher (the hand closing on the demonstrations' bottle) in
 its env, so the prior also sees fingers stalled on an object with their targets past them: the grip
 (coordex_tasks.tracking_hand.hand_grasp_env_cfg). Its teacher is a HandGraspTracking run
-(`agent.teacher=logs/hand_grasp_tracking/<run>`); none is shipped yet, so the default,
-policies/hand_grasp_tracking_wuji, is where one will go.
+(`agent.teacher=logs/hand_grasp_tracking/<run>`); by default the shipped one,
+policies/hand_grasp_tracking_wuji, whose prior is shipped as priors/hand_wuji_grasp.
 """
 
 from __future__ import annotations
