@@ -308,7 +308,7 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
 
 
 @pytest.mark.parametrize(("task", "hand_teacher", "hand_joints"), [
-  ("WalkGrab", "policies/hand_tracking_wuji", 20), ("WalkGrabDex3", "policies/hand_tracking_dex3", 7)])
+  ("WalkGrab", "policies/hand_grasp_tracking_wuji", 20), ("WalkGrabDex3", "policies/hand_tracking_dex3", 7)])
 def test_the_shipped_priors_drive_walkgrab_as_configured(task, hand_teacher, hand_joints):
   """The task's defaults load from a fresh checkout: the shipped priors fit its observation groups."""
   env = ManagerBasedRlEnv(apply_overrides(make_task_cfg(task), ["scene.num_envs=2", "device=cpu"]))
