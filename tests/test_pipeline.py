@@ -236,6 +236,18 @@ def test_the_grasp_hand_preset_trains_the_hand_stages_that_close_on_the_bottle(t
   assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in walkgrab["overrides"]
 
 
+def test_with_the_grasp_hand_preset_the_shipped_grasp_teacher_and_prior_stand_in(tmp_path):
+  root = tmp_path / "walkgrab"
+  pipeline_cli.main(["task=WalkGrab", "preset=tiny,grasp_hand", f"root={root}", "device=cpu", "shipped=all"])
+  table = {r["stage"]: r for r in json.loads((root / "stages.json").read_text())}
+  assert table["hand_teacher"]["state"] == table["hand_prior"]["state"] == "shipped"
+  assert table["hand_teacher"]["artifact"].endswith("assets/policies/hand_grasp_tracking_wuji")
+  assert table["hand_prior"]["artifact"].endswith("assets/priors/hand_wuji_grasp")
+  assert table["walkgrab"]["state"] == table["eval"]["state"] == "done"
+  walkgrab = json.loads((Path(table["walkgrab"]["artifact"]) / "task.json").read_text())
+  assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in walkgrab["overrides"]
+
+
 def test_stage_tasks_and_switches_are_checked(tmp_path):
   from coordex_tasks.pipelines import walkgrab_pipeline
 
