@@ -196,13 +196,16 @@ def check_device(text: str) -> None:
     raise UsageError(str(err)) from None
 
 
-def load_run(option: str, value: str | None) -> tuple[Path, dict]:
-  """The checkpoint that a checkpoint=/resume=/init= option names (a model_<it>.pt or its run folder, or a
-  shipped one by its name under assets/, e.g. policies/g1_velocity) and its run info."""
+def load_run(option: str, value: str | None, shipped: bool = True) -> tuple[Path, dict]:
+  """The checkpoint that a checkpoint=/resume=/init= option names (a model_<it>.pt or its run folder, or,
+  with `shipped`, a shipped one by its name under assets/, e.g. policies/g1_velocity) and its run info.
+  resume= passes shipped=False: a resumed run writes into its folder, which is never one under assets/."""
   if not value:
     raise UsageError(f"give {option}=PATH (a model_<it>.pt or its run folder)")
-  path = resolve_asset_path(value)
+  path = resolve_asset_path(value) if shipped else Path(value)
   if not path.exists():
+    if not shipped:
+      raise UsageError(f"{option}={value} does not exist; give a run folder or a model_<it>.pt file")
     raise UsageError(f"{option}={value} does not exist here or under assets/; give a run folder, a model_<it>.pt "
                      "file or a shipped policy (policies/...)")
   if path.is_file() and path.suffix != ".pt":
@@ -216,10 +219,11 @@ def load_run(option: str, value: str | None) -> tuple[Path, dict]:
     raise UsageError(f"{option}={path}: {err}; give a coordex-train run folder or a model_<it>.pt in one") from None
 
 
-def load_run_task(option: str, value: str, task: str | None, overrides: list[str]) -> tuple[Path, dict, str, list[str]]:
+def load_run_task(option: str, value: str, task: str | None, overrides: list[str],
+                  shipped: bool = True) -> tuple[Path, dict, str, list[str]]:
   """load_run, plus the task and overrides that rebuild the run's env: the run's own settings first,
   then the command line's. A task= given beside it must be the run's."""
-  checkpoint, info = load_run(option, value)
+  checkpoint, info = load_run(option, value, shipped)
   if task and task != info["task"]:
     raise UsageError(f"{option}={value} is a {info['task']!r} run, not {task!r}")
   return checkpoint, info, info["task"], info["overrides"] + overrides

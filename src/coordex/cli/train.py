@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> None:
     init, _ = load_run("init", opts["init"])
   task = opts["task"]
   if resume is not None:
-    checkpoint, _, task, overrides = load_run_task("resume", opts["resume"], task, overrides)
+    checkpoint, _, task, overrides = load_run_task("resume", opts["resume"], task, overrides, shipped=False)
     try:
       with user_errors():
         require_training_state(checkpoint)

@@ -130,6 +130,13 @@ def make_pipeline(task: str) -> PipelineCfg:
   return _PIPELINES[task]()
 
 
+_RUN_SETTINGS = {
+  "init": "a run, a shipped policy (policies/...) or none",
+  "shipped": "a shipped run under assets/ (policies/..., priors/...) or none",
+}
+"""A training stage's settings that name a run (or none), with what they take."""
+
+
 def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   """`<stage>.<key>=<value>`: a field of a demo or hand-library stage (num, seed, ...), or a key=value
   of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation, `init`
@@ -145,10 +152,10 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
     if name not in stages:
       raise PipelineError(f"{item!r}: no stage {name!r}; stages: {list(stages)}")
     stage = stages[name]
-    if isinstance(stage, TrainStage) and key == "init":
+    if isinstance(stage, TrainStage) and key in _RUN_SETTINGS:
       if not value:
-        raise PipelineError(f"{item!r}: {name}.init takes a run, a shipped policy (policies/...) or none")
-      stage.init = None if value == "none" else value
+        raise PipelineError(f"{item!r}: {name}.{key} takes {_RUN_SETTINGS[key]}")
+      setattr(stage, key, None if value == "none" else value)
       continue
     if isinstance(stage, TrainStage) and key == "task":
       from coordex.envs.registry import list_tasks
@@ -158,12 +165,6 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
       if value != stage.task:
         stage.shipped = None  # its stand-in is a run of the task it had
       stage.task = value
-      continue
-    if isinstance(stage, TrainStage) and key == "shipped":
-      if not value:
-        raise PipelineError(f"{item!r}: {name}.shipped takes a shipped run under assets/ (policies/..., priors/...) "
-                            "or none")
-      stage.shipped = None if value == "none" else value
       continue
     if isinstance(stage, (TrainStage, EvalStage)) and not (isinstance(stage, EvalStage) and key == "episodes"):
       stage.overrides = (*stage.overrides, f"{key}={value}")
