@@ -1,6 +1,10 @@
 """Read rsl-rl's per-iteration report (a run's train.log): one row per learning iteration with total
 steps, steps/s, mean reward, mean episode length, iteration time, every `Metrics/...` entry and every
-loss a distillation reports (`Mean action loss` -> action_loss)."""
+loss a distillation reports (`Mean action loss` -> action_loss).
+
+A resumed run appends to the same train.log, starting again after the checkpoint it loaded: its report
+of iteration N replaces the earlier reports of N and later, and since rsl-rl counts the steps of each
+invocation from zero, its total steps continue from those of iteration N - 1."""
 
 from __future__ import annotations
 
@@ -19,10 +23,14 @@ _FIELDS = {
 
 def parse(text: str) -> list[dict[str, float]]:
   rows: list[dict[str, float]] = []
+  step_offset = raw_steps = 0.0
   for line in text.splitlines():
     header = _HEADER.search(line)
     if header:
-      rows.append({"iteration": int(header.group(1))})
+      iteration = int(header.group(1))
+      if rows and iteration <= rows[-1]["iteration"]:
+        rows = [r for r in rows if r["iteration"] < iteration]
+      rows.append({"iteration": iteration})
       continue
     if not rows or ":" not in line:
       continue
@@ -33,7 +41,12 @@ def parse(text: str) -> list[dict[str, float]]:
       name = f"{loss.group(1)}_loss"
     if name:
       try:
-        rows[-1][name] = float(value.rstrip("s"))
+        number = float(value.rstrip("s"))
       except ValueError:
-        pass
+        continue
+      if name == "total_steps":
+        if number < raw_steps:  # a new invocation: rsl-rl counted from zero again
+          step_offset = rows[-2].get("total_steps", 0.0) if len(rows) > 1 else 0.0
+        raw_steps, number = number, number + step_offset
+      rows[-1][name] = number
   return rows
