@@ -3,6 +3,7 @@ compact checkpoint beside it (or, with --no-onnx, no stale export of an older on
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -40,6 +41,9 @@ def test_a_shipped_run_has_its_compact_checkpoint_and_a_matching_onnx(tmp_path):
   assert torch.load(dest / "model_1.pt", weights_only=False)[COMPACT_KEY]  # int8 weight matrices
 
   checkpoint, info = load_run("checkpoint", str(dest))
+  # the training machine's world count stays in config.json only; the other settings travel
+  assert json.loads((run / "task.json").read_text())["overrides"][:2] == ["agent.max_iterations=2", "scene.num_envs=4"]
+  assert "scene.num_envs=4" not in info["overrides"] and "agent.max_iterations=2" in info["overrides"]
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=3"])
   env = ManagerBasedRlEnv(cfg)
   vec_env, policy = load_policy(env, cfg, checkpoint, info)

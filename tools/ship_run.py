@@ -16,6 +16,7 @@ out of a finished stage, whose users read only its policy. A tracking teacher sh
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import sys
 from pathlib import Path
@@ -59,8 +60,8 @@ def main() -> None:
   for old in args.out.glob("model_*.pt"):
     if args.prior_only or old.name != checkpoint.name:
       old.unlink()
-  for name in (RUN_FILE, CONFIG_FILE):
-    shutil.copyfile(args.run / name, args.out / name)
+  shutil.copyfile(args.run / CONFIG_FILE, args.out / CONFIG_FILE)
+  write_run_file(args.run / RUN_FILE, args.out / RUN_FILE)
   if has_prior:  # a distillation run's frozen prior and decoder
     compact_prior(args.run / "prior", args.out / "prior")
   onnx = None
@@ -75,6 +76,15 @@ def main() -> None:
   shipped = f"{out} ({out.stat().st_size / 1e6:.1f} MB)" if out else f"{args.out / 'prior'} (prior only)"
   print(f"{checkpoint} -> {shipped}, {len(rows)} iterations in the learning curve"
         + (f", {onnx} ({onnx.stat().st_size / 1e6:.1f} MB)" if onnx else ""))
+
+
+def write_run_file(src: Path, dst: Path) -> None:
+  """The run's task.json without its world count: that was the training machine's (4096 on a GPU), and
+  kept, it would make `coordex-play`/`coordex-eval checkpoint=` of the shipped run step as many worlds
+  on a CPU; they and `init=` choose their own. config.json keeps the full record."""
+  info = json.loads(src.read_text())
+  info["overrides"] = [o for o in info["overrides"] if not o.startswith("scene.num_envs=")]
+  dst.write_text(json.dumps(info, indent=2) + "\n")
 
 
 def export_shipped_onnx(folder: Path) -> Path:
