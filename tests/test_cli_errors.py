@@ -259,6 +259,8 @@ def test_a_run_that_cannot_load_its_weights_removes_its_new_folder(tmp_path):
   ("frame_strip.py", ["OUT/nope.mp4", "OUT/s.png"], "nope.mp4 is no file"),
   ("bench_scenes.py", ["--scenes", "kitchen"], "no scene kitchen; choose from walkgrab"),
   ("bench_scenes.py", ["--nworld", "0"], "world counts and steps of at least 1"),
+  ("prebuild_cuda_kernels.py", ["--task", "Cartpole", "--out", "OUT/k.zip"], "give a .tar.xz file name"),
+  ("prebuild_cuda_kernels.py", ["--task", "Cartpole", "--out", "OUT/k.tar.xz", "--arch", "70"], "75 (sm_75) and up"),
 ])
 def test_the_tools_refuse_bad_input_with_a_usage_line(tmp_path, tool, argv, fragment):
   import subprocess
