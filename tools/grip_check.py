@@ -6,8 +6,11 @@ predicate holds while the body prior runs at zero residual and the hand is drive
     fixed:A        fixed finger targets: start pose + A x (power grasp - start pose)
     greedy:B       each step, the hand residual in [-B, B]^12 (30 Adam steps through the decoder) that
                    puts the targets furthest past the joints in the closing direction
+    policy:RUN     a trained WalkGrab run's mean action for body and hand, in the env of its task.json
+                   (its priors, not prior=)
 
     python tools/grip_check.py [prior=priors/hand_wuji_grasp/prior] [worlds=16] [steps=60] zero fixed:0.75 greedy:1
+    python tools/grip_check.py policy:policies/walkgrab
 
 Prints, per mode, the worlds grasped for at least 5/6 of the steps, the mean grasped steps and the
 share of episodes still running; greedy modes also the mean gap of the decoded targets [rad] (before
@@ -21,28 +24,37 @@ import sys
 
 import torch
 
+from coordex.cli.args import load_run
 from coordex.envs import ManagerBasedRlEnv
 from coordex.envs.registry import make_task_cfg
 from coordex.mdp.state import joint_pos
 from coordex.train.overrides import apply_overrides
 from coordex_tasks.robots import WUJI
 
+_STARTS = ["device=cpu", "events.demo_start.share=1.0", "events.demo_start.window_s=[2.0,1.0]"]
 
-def _env(prior: str, worlds: int) -> ManagerBasedRlEnv:
-  cfg = apply_overrides(make_task_cfg("WalkGrab"), [
-    f"scene.num_envs={worlds}", "device=cpu", "events.demo_start.share=1.0", "events.demo_start.window_s=[2.0,1.0]",
-    f"actions.hand.prior={prior}"])
+
+def _env(prior: str, worlds: int, mode: str) -> ManagerBasedRlEnv:
+  kind, _, arg = mode.partition(":")
+  if kind == "policy":
+    _, info = load_run("checkpoint", arg)
+    if info["task"] != "WalkGrab":
+      raise SystemExit(f"error: mode {mode!r}: {arg} is a {info['task']} run; give a WalkGrab run")
+    overrides = [o for o in info["overrides"] if not o.startswith("events.demo_start.")]
+  else:
+    overrides = [f"actions.hand.prior={prior}"]
+  cfg = apply_overrides(make_task_cfg("WalkGrab"), [*overrides, f"scene.num_envs={worlds}", *_STARTS])
   return ManagerBasedRlEnv(cfg)
 
 
 def _check(mode: str) -> None:
   kind, _, arg = mode.partition(":")
   try:
-    ok = kind == "zero" and not arg or kind in ("fixed", "greedy") and float(arg) > 0
+    ok = kind == "zero" and not arg or kind == "policy" and bool(arg) or kind in ("fixed", "greedy") and float(arg) > 0
   except ValueError:
     ok = False
   if not ok:
-    raise SystemExit(f"error: mode {mode!r}: give zero, fixed:A (A > 0) or greedy:B (B > 0)")
+    raise SystemExit(f"error: mode {mode!r}: give zero, fixed:A (A > 0), greedy:B (B > 0) or policy:RUN")
 
 
 def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
@@ -58,6 +70,12 @@ def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
   sign[sign == 0] = 1.0
   n = env.num_envs
   env.reset()
+  policy = None
+  if kind == "policy":
+    from coordex.train.play import load_policy
+    checkpoint, info = load_run("checkpoint", arg)
+    vec_env, policy = load_policy(env, env.cfg, checkpoint, info)
+    obs = vec_env.get_observations()
   start = joint_pos(env, "robot", names).clone()
   apply = hand.apply
   if kind == "fixed":
@@ -87,8 +105,13 @@ def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
           opt.step()
         gaps.append(float(gap.detach().mean()))
         action[:, -hand.action_dim:] = bound * torch.tanh(u.detach())
-      _, _, terminated, truncated, _ = env.step(action)
-      alive &= ~(terminated | truncated)
+      if policy is not None:
+        with torch.inference_mode():
+          obs, _, dones, _ = vec_env.step(policy(obs))
+        alive &= ~dones.bool()
+      else:
+        _, _, terminated, truncated, _ = env.step(action)
+        alive &= ~(terminated | truncated)
       held += ((env.reward_manager.step_values["hold_bottle"] > 0) & alive).float()
   finally:
     hand.apply = apply
@@ -115,7 +138,7 @@ def main() -> None:
       raise SystemExit(f"error: {key}={opts[key]!r}: give a whole number of at least 1")
   for mode in modes or ["zero"]:  # a new env each, so that a mode's starts do not depend on the ones before
     torch.manual_seed(0)
-    print(run(_env(opts["prior"], int(opts["worlds"])), mode, int(opts["steps"])), flush=True)
+    print(run(_env(opts["prior"], int(opts["worlds"]), mode), mode, int(opts["steps"])), flush=True)
 
 
 if __name__ == "__main__":
