@@ -43,21 +43,22 @@ def test_the_grasp_prior_grips_within_the_bound_and_the_free_space_prior_does_no
 
 
 def test_the_shipped_walkgrab_policy_keeps_the_bottle_the_priors_alone_drop():
-  # Measured: the policy 2 of 4 worlds (19.5 grasped steps on average), zero residual 0 of 4 (0.0).
-  out = subprocess.run([sys.executable, str(TOOL), "worlds=4", "steps=30", "policy:policies/walkgrab", "zero"],
+  # Measured: the policy 5 of 8 worlds (19.6 grasped steps on average), zero residual 0 of 8 (1.1).
+  out = subprocess.run([sys.executable, str(TOOL), "worlds=8", "steps=30", "policy:policies/walkgrab", "zero"],
                        capture_output=True, text=True, timeout=600)
   assert out.returncode == 0, out.stderr
-  found = [re.match(r"\S+: (\d) of 4 worlds grasped for 25\+ of 30 steps, mean ([\d.]+) steps", line)
+  found = [re.match(r"\S+: (\d) of 8 worlds grasped for 25\+ of 30 steps, mean ([\d.]+) steps", line)
            for line in out.stdout.strip().splitlines()[-2:]]
   assert all(found), out.stdout
   (policy_worlds, policy_steps), (zero_worlds, zero_steps) = [(int(f[1]), float(f[2])) for f in found]
-  assert policy_worlds >= 2 and policy_steps > 12, (policy_worlds, policy_steps)
+  assert policy_worlds >= 3 and policy_steps > 12, (policy_worlds, policy_steps)
   assert zero_worlds == 0 and zero_steps < 5, (zero_worlds, zero_steps)
 
 
 @pytest.mark.parametrize("argv, fragment", [
   (["fixed:-1"], "give zero, fixed:A (A > 0), greedy:B (B > 0) or policy:RUN"),
-  (["policy:policies/g1_velocity"], "is a G1Velocity run; give a WalkGrab run"),
+  (["zero", "policy:policies/g1_velocity"], "is a G1Velocity run; give a WalkGrab run"),
+  (["policy:policies/nope"], "checkpoint=policies/nope does not exist"),
 ])
 def test_a_bad_mode_is_refused(argv, fragment):
   out = subprocess.run([sys.executable, str(TOOL), *argv], capture_output=True, text=True, timeout=60)

@@ -1,33 +1,37 @@
-"""tools/prebuild_cuda_kernels.py: a task's CUDA kernels compiled on the CPU machine, archived as
-Warp's kernel cache lays them out."""
+"""tools/prebuild_cuda_kernels.py: every module a CPU run of the task launched is compiled for the GPU's
+arch at the block size a CUDA launch of the same call asks for, and archived under the folder and file
+names that Warp's loader looks up."""
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import tarfile
-from collections import defaultdict
 from pathlib import Path
 
+import pytest
 import warp as wp
+import warp._src.context as wp_context
 
-TOOL = Path(__file__).resolve().parents[1] / "tools" / "prebuild_cuda_kernels.py"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+
+from prebuild_cuda_kernels import prebuild  # noqa: E402
 
 
-def test_every_module_of_the_task_comes_as_cubin_and_ptx_for_the_arch(tmp_path):
+def test_the_archive_holds_each_launched_variant_where_a_cuda_load_looks(tmp_path):
+  wp.init()
+  if not wp_context.runtime.nvrtc_supported_archs:
+    pytest.skip("this Warp build has no NVRTC")
   out = tmp_path / "k.tar.xz"
-  run = subprocess.run([sys.executable, str(TOOL), "--task", "Cartpole", "--out", str(out), "--arch", "80"],
-                       capture_output=True, text=True)
-  assert run.returncode == 0, run.stderr
+  variants, dirs, failed = prebuild("Cartpole", [], 90, out)
+  assert not failed, failed
+  assert wp.launch is wp_context.launch and wp.launch.__name__ == "launch"  # the recording is undone
   with tarfile.open(out) as tar:
-    names = tar.getnames()
-  folders = defaultdict(set)
-  for name in names:
-    version, folder, file = name.split("/")
-    assert version == wp.config.version and file.startswith(folder)
-    folders[folder].add(file[len(folder):])
-  assert len(folders) >= 10  # MuJoCo-Warp's step alone spans more modules than that
-  for files in folders.values():
-    assert {".cu", ".meta", ".sm80.cubin", ".sm80.ptx"} <= files, files
-    assert not any(f.endswith((".o", ".cpp")) for f in files)  # nothing of the CPU build
-  assert f"{len(folders)} cache folders" in run.stdout
+    names = set(tar.getnames())
+  sizes = {size for _, size in variants}
+  assert 256 in sizes and len(sizes) > 1, sizes  # module defaults and the solver's explicit block sizes
+  assert 1 not in sizes, sizes  # launch_tiled's size as asked for, not as resolved for the CPU
+  for module, size in variants:
+    folder = f"{wp.config.version}/{module.get_module_identifier(block_dim=size)}"
+    name = folder.split("/")[1]
+    assert {f"{folder}/{name}{suffix}" for suffix in (".cu", ".meta", ".sm90.cubin", ".sm90.ptx")} <= names, folder
+  assert len(dirs) == len(variants) and len(names) == 4 * len(variants)

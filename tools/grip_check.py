@@ -24,7 +24,7 @@ import sys
 
 import torch
 
-from coordex.cli.args import load_run
+from coordex.cli.args import UsageError, load_run
 from coordex.envs import ManagerBasedRlEnv
 from coordex.envs.registry import make_task_cfg
 from coordex.mdp.state import joint_pos
@@ -34,13 +34,22 @@ from coordex_tasks.robots import WUJI
 _STARTS = ["device=cpu", "events.demo_start.share=1.0", "events.demo_start.window_s=[2.0,1.0]"]
 
 
+def _policy_run(mode: str) -> dict:
+  """The task.json of a policy:RUN mode's run; refused unless it is a WalkGrab run."""
+  arg = mode.partition(":")[2]
+  try:
+    _, info = load_run("checkpoint", arg)
+  except (UsageError, FileNotFoundError, ValueError) as err:
+    raise SystemExit(f"error: mode {mode!r}: {str(err).removeprefix('error: ')}") from None
+  if info["task"] != "WalkGrab":
+    raise SystemExit(f"error: mode {mode!r}: {arg} is a {info['task']} run; give a WalkGrab run")
+  return info
+
+
 def _env(prior: str, worlds: int, mode: str) -> ManagerBasedRlEnv:
   kind, _, arg = mode.partition(":")
   if kind == "policy":
-    _, info = load_run("checkpoint", arg)
-    if info["task"] != "WalkGrab":
-      raise SystemExit(f"error: mode {mode!r}: {arg} is a {info['task']} run; give a WalkGrab run")
-    overrides = [o for o in info["overrides"] if not o.startswith("events.demo_start.")]
+    overrides = [o for o in _policy_run(mode)["overrides"] if not o.startswith("events.demo_start.")]
   else:
     overrides = [f"actions.hand.prior={prior}"]
   cfg = apply_overrides(make_task_cfg("WalkGrab"), [*overrides, f"scene.num_envs={worlds}", *_STARTS])
@@ -132,6 +141,8 @@ def main() -> None:
       opts[key] = value
     else:
       _check(arg)
+      if arg.startswith("policy:"):
+        _policy_run(arg)  # every run checked before the first env is built
       modes.append(arg)
   for key in ("worlds", "steps"):
     if not opts[key].isdigit() or int(opts[key]) < 1:

@@ -80,10 +80,11 @@ def main() -> None:
 
 def write_run_file(src: Path, dst: Path) -> None:
   """The run's task.json without its world count: that was the training machine's (4096 on a GPU), and
-  kept, it would make `coordex-play`/`coordex-eval checkpoint=` of the shipped run step as many worlds
-  on a CPU; they and `init=` choose their own. config.json keeps the full record."""
+  kept, it would make `coordex-eval checkpoint=` of the shipped run (and a pipeline's evaluation of it)
+  step as many worlds on a CPU; without it they use the task's default or the count given. A run folder
+  keeps its count, so that `resume=` trains on as many worlds; config.json keeps the full record."""
   info = json.loads(src.read_text())
-  info["overrides"] = [o for o in info["overrides"] if not o.startswith("scene.num_envs=")]
+  info["overrides"] = [o for o in info["overrides"] if o.split("=", 1)[0].strip() != "scene.num_envs"]
   dst.write_text(json.dumps(info, indent=2) + "\n")
 
 

@@ -29,6 +29,7 @@ from coordex.train.checkpoint import (
 from coordex.policies.bounded_gaussian import reparametrized_std
 from coordex.train.agent_cfg import DistillationRunnerCfg
 from coordex.train.compact import CheckpointError, read_checkpoint
+from coordex.train.train_log import INVOCATION_MARK
 from coordex.train.distributed import rank_info
 
 
@@ -72,6 +73,8 @@ class CoordexRunner(OnPolicyRunner):
         rsl_log(**kwargs)
       else:
         with open(self._full_log, "a") as sink, contextlib.redirect_stdout(sink):
+          if kwargs["it"] == kwargs["start_it"]:  # where a resumed run's reports begin (coordex.train.train_log)
+            print(f"{INVOCATION_MARK} {kwargs['it']}")
           rsl_log(**kwargs)
         self._print_progress(kwargs["it"], kwargs["start_it"], kwargs["total_it"])
       if self._time_is_up():
