@@ -80,4 +80,5 @@ def test_coordex_train_marks_each_invocation_in_its_log(tmp_path):
     f"{INVOCATION_MARK} 0", f"{INVOCATION_MARK} 2"]
   rows = parse(log)
   assert [r["iteration"] for r in rows] == [0, 1, 2, 3]
+  assert all(1e-5 <= r["learning_rate"] <= 1e-2 for r in rows), rows  # rsl-rl's adaptive range
   assert [r["total_steps"] for r in rows] == _cumulative([16] * 4)

@@ -76,6 +76,7 @@ class CoordexRunner(OnPolicyRunner):
           if kwargs["it"] == kwargs["start_it"]:  # where a resumed run's reports begin (coordex.train.train_log)
             print(f"{INVOCATION_MARK} {kwargs['it']}")
           rsl_log(**kwargs)
+          print(f"{'Learning rate:':>40} {kwargs['learning_rate']:.4g}")  # rsl-rl sends it to tensorboard only
         self._print_progress(kwargs["it"], kwargs["start_it"], kwargs["total_it"])
       if self._time_is_up():
         raise TimeBudgetReached

@@ -1,6 +1,7 @@
 """Read rsl-rl's per-iteration report (a run's train.log): one row per learning iteration with total
-steps, steps/s, mean reward, mean episode length, iteration time, every `Metrics/...` entry and every
-loss a distillation reports (`Mean action loss` -> action_loss).
+steps, steps/s, mean reward, mean episode length, iteration time, the learning rate (which coordex-train
+adds to rsl-rl's report), every `Metrics/...` entry and every loss a distillation reports
+(`Mean action loss` -> action_loss).
 
 A resumed run appends to the same train.log, starting again after the checkpoint it loaded, which may
 be older than the last iteration logged (a run killed between saves). Each invocation of coordex-train
@@ -23,6 +24,7 @@ _FIELDS = {
   "Mean reward": "mean_reward",
   "Mean episode length": "mean_episode_length",
   "Iteration time": "iteration_s",
+  "Learning rate": "learning_rate",
 }
 
 
