@@ -145,3 +145,31 @@ def test_the_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab(libra
   env.step(torch.zeros(1, env.action_manager.action_dim))
   assert env.action_manager.terms["hand"].prior.spec.latent_dim == 12
   assert torch.isfinite(env.action_manager.terms["hand"].target).all()
+
+
+def test_the_dex3_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab_dex3(tmp_path):
+  """HandGraspTrackingDex3 from the shipped Dex3-1 teacher, HandGraspPriorDex3 from that run, WalkGrabDex3
+  on its prior: two iterations each, on a Dex3-1 library with the demonstration's bottle."""
+  from coordex.assets import resolve_asset_path
+  from coordex.train.overrides import apply_overrides
+  from coordex.train.runner import train
+  from coordex_tasks.robots import DEX3
+
+  library = tmp_path / "library"
+  build_hand_library(DEMO, library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), hand=DEX3, objects=True)
+  assert load_clip(library / "hand_000.npz").objects.keys() == {"bottle"}
+  tiny = ["scene.num_envs=2", "agent.max_iterations=2", "agent.num_steps_per_env=8", "device=cpu",
+          f"commands.motion.motions={library}"]
+  teacher = train(apply_overrides(make_task_cfg("HandGraspTrackingDex3"), tiny), tiny, log_root=tmp_path,
+                  export_onnx=False, init=resolve_asset_path("policies/hand_tracking_dex3"))
+  prior_overrides = [*tiny, f"agent.teacher={teacher}"]
+  prior = train(apply_overrides(make_task_cfg("HandGraspPriorDex3"), prior_overrides), prior_overrides,
+                log_root=tmp_path)
+  cfg = apply_overrides(make_task_cfg("WalkGrabDex3"), ["scene.num_envs=1", "device=cpu",
+                                                       f"actions.hand.prior={prior}/prior"])
+  env = ManagerBasedRlEnv(cfg)
+  env.reset()
+  env.step(torch.zeros(1, env.action_manager.action_dim))
+  hand = env.action_manager.terms["hand"]
+  assert hand.prior.spec.latent_dim == 12 and hand.target.shape == (1, len(DEX3.joint_names))
+  assert torch.isfinite(hand.target).all()

@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from coordex.train.agent_cfg import DistillationRunnerCfg, LatentVaeCfg, VaeDistillationCfg
-from coordex_tasks.tracking_hand.hand_grasp_env_cfg import HandGraspTrackingCfg
+from coordex_tasks.tracking_hand.hand_grasp_env_cfg import HandGraspTrackingCfg, HandGraspTrackingDex3Cfg
 from coordex_tasks.tracking_hand.hand_tracking_env_cfg import (
   HandGoalObs,
   HandProprioObs,
@@ -71,3 +71,13 @@ class HandGraspPriorCfg(HandGraspTrackingCfg, task="HandGraspPrior"):
   observations: HandPriorObservations = field(default_factory=HandPriorObservations)
   agent: DistillationRunnerCfg = field(
     default_factory=lambda: hand_prior_agent("policies/hand_grasp_tracking_wuji", "hand_grasp_prior"))
+
+
+@dataclass
+class HandGraspPriorDex3Cfg(HandGraspTrackingDex3Cfg, task="HandGraspPriorDex3"):
+  """HandGraspPrior on the Dex3-1 hand, from a HandGraspTrackingDex3 run (agent.teacher=...; none is
+  shipped yet)."""
+
+  observations: HandPriorObservations = field(default_factory=HandPriorObservations)
+  agent: DistillationRunnerCfg = field(
+    default_factory=lambda: hand_prior_agent("logs/hand_grasp_tracking_dex3", "hand_grasp_prior_dex3"))

@@ -15,6 +15,10 @@ the fingertips' mean force on the bottle, each fingertip's clipped at 2 N (`tip_
 chosen: at most 1 per step, a fifth of the positive tracking weights' sum of 5.05), which pays every
 fingertip pressing rather than one pressing hard. Synthetic clips park the bottle 1 m below the
 palm. Observations are HandTracking's, so the teacher's and the prior's inputs do not see the bottle.
+
+HandGraspTrackingDex3 is the same task on the Dex3-1 hand, from a Dex3-1 library with the bottle
+(`coordex-demos hand_library=demos/hand_grasp_dex3 hand=dex3 objects=true`), whose fingers are
+retargeted by closure from the WUJI demonstrations'.
 """
 
 from __future__ import annotations
@@ -31,14 +35,16 @@ from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
 from coordex.train.agent_cfg import PpoRunnerCfg
 from coordex_tasks.objects import BOTTLE_HEIGHT, SIDE_TABLE_HEIGHT, bottle
-from coordex_tasks.robots import WUJI, HandSpec, grasp_sim_cfg
+from coordex_tasks.robots import DEX3, WUJI, HandSpec, grasp_sim_cfg
 from coordex_tasks.tracking_hand.hand_tracking_env_cfg import (
   HandTrackingActions,
   HandTrackingCfg,
   HandTrackingCommands,
   HandTrackingMetrics,
   HandTrackingRewards,
+  HandTrackingTerminations,
   finger_action,
+  keypoint_error_termination,
   hand_motion_command,
   hand_tracking_agent,
   hand_tracking_metrics,
@@ -51,6 +57,8 @@ T = TypeVar("T")
 GRASP_OBJECT = "bottle"
 GRASP_LIBRARY = "demos/hand_grasp"
 """Where `coordex-demos hand_library=demos/hand_grasp objects=true` writes the library."""
+DEX3_GRASP_LIBRARY = "demos/hand_grasp_dex3"
+"""Where `coordex-demos hand_library=demos/hand_grasp_dex3 hand=dex3 objects=true` writes the Dex3-1's."""
 
 
 def hand_grasp_scene(hand_spec: HandSpec = WUJI) -> SceneCfg:
@@ -71,10 +79,11 @@ def grasp_hand_object(hand_spec: HandSpec = WUJI) -> HandObjectCfg:
   )
 
 
-def _grasp_command(hand_spec: HandSpec) -> mdp.MotionCommandCfg:
-  command = hand_motion_command(hand_spec, GRASP_LIBRARY)
+def _grasp_command(hand_spec: HandSpec, library: str = GRASP_LIBRARY) -> mdp.MotionCommandCfg:
+  command = hand_motion_command(hand_spec, library)
   command.objects = (GRASP_OBJECT,)
-  command.make_hint = f"coordex-demos hand_library={GRASP_LIBRARY} objects=true makes them, with the bottle"
+  which = "" if hand_spec is WUJI else f" hand={hand_spec.name}"
+  command.make_hint = f"coordex-demos hand_library={library}{which} objects=true makes them, with the bottle"
   return command
 
 
@@ -133,3 +142,19 @@ class HandGraspTrackingCfg(HandTrackingCfg, task="HandGraspTracking"):
   rewards: HandGraspRewards = field(default_factory=lambda: hand_grasp_rewards(WUJI))
   metrics: HandGraspMetrics = field(default_factory=lambda: hand_grasp_metrics(WUJI))
   agent: PpoRunnerCfg = field(default_factory=lambda: hand_tracking_agent("hand_grasp_tracking"))
+
+
+@dataclass
+class HandGraspTrackingDex3Cfg(HandGraspTrackingCfg, task="HandGraspTrackingDex3"):
+  """HandGraspTracking on the floating Dex3-1 hand (module docstring); start it from the shipped Dex3-1
+  teacher: `init=policies/hand_tracking_dex3`."""
+
+  scene: SceneCfg = field(default_factory=lambda: hand_grasp_scene(DEX3))
+  commands: HandGraspCommands = field(
+    default_factory=lambda: HandGraspCommands(motion=_grasp_command(DEX3, DEX3_GRASP_LIBRARY)))
+  actions: HandGraspActions = field(default_factory=lambda: HandGraspActions(fingers=finger_action(DEX3)))
+  rewards: HandGraspRewards = field(default_factory=lambda: hand_grasp_rewards(DEX3))
+  terminations: HandTrackingTerminations = field(
+    default_factory=lambda: HandTrackingTerminations(keypoint_error=keypoint_error_termination(DEX3)))
+  metrics: HandGraspMetrics = field(default_factory=lambda: hand_grasp_metrics(DEX3))
+  agent: PpoRunnerCfg = field(default_factory=lambda: hand_tracking_agent("hand_grasp_tracking_dex3"))

@@ -170,7 +170,7 @@ def hand_tracking_rewards(hand_spec: HandSpec) -> HandTrackingRewards:
   )
 
 
-def _keypoint_error(hand_spec: HandSpec) -> TerminationTermCfg:
+def keypoint_error_termination(hand_spec: HandSpec) -> TerminationTermCfg:
   return TerminationTermCfg(func=hand.KeypointGroupError, params={
     "groups": group_thresholds(hand_spec), "warmup": 20, "tighten_steps": 128000.0})
 
@@ -179,7 +179,7 @@ def _keypoint_error(hand_spec: HandSpec) -> TerminationTermCfg:
 class HandTrackingTerminations:
   time_out: TerminationTermCfg = term(TerminationTermCfg, func=mdp.time_out, time_out=True)
   motion_end: TerminationTermCfg = term(TerminationTermCfg, func=mdp.motion_ended, time_out=True)
-  keypoint_error: TerminationTermCfg = field(default_factory=lambda: _keypoint_error(WUJI))
+  keypoint_error: TerminationTermCfg = field(default_factory=lambda: keypoint_error_termination(WUJI))
   unstable: TerminationTermCfg = term(TerminationTermCfg, func=hand.unstable_hand)
 
 
@@ -265,6 +265,6 @@ class HandTrackingDex3Cfg(HandTrackingCfg, task="HandTrackingDex3"):
   actions: HandTrackingActions = field(default_factory=lambda: HandTrackingActions(fingers=finger_action(DEX3)))
   rewards: HandTrackingRewards = field(default_factory=lambda: hand_tracking_rewards(DEX3))
   terminations: HandTrackingTerminations = field(
-    default_factory=lambda: HandTrackingTerminations(keypoint_error=_keypoint_error(DEX3)))
+    default_factory=lambda: HandTrackingTerminations(keypoint_error=keypoint_error_termination(DEX3)))
   metrics: HandTrackingMetrics = field(default_factory=lambda: hand_tracking_metrics(DEX3))
   agent: PpoRunnerCfg = field(default_factory=lambda: hand_tracking_agent("hand_tracking_dex3"))
