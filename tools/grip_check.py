@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 
 import torch
 
@@ -34,22 +35,21 @@ from coordex_tasks.robots import WUJI
 _STARTS = ["device=cpu", "events.demo_start.share=1.0", "events.demo_start.window_s=[2.0,1.0]"]
 
 
-def _policy_run(mode: str) -> dict:
-  """The task.json of a policy:RUN mode's run; refused unless it is a WalkGrab run."""
+def _policy_run(mode: str) -> tuple[Path, dict]:
+  """The checkpoint and task.json of a policy:RUN mode's run; refused unless it is a WalkGrab run."""
   arg = mode.partition(":")[2]
   try:
-    _, info = load_run("checkpoint", arg)
+    checkpoint, info = load_run("checkpoint", arg)
   except (UsageError, FileNotFoundError, ValueError) as err:
     raise SystemExit(f"error: mode {mode!r}: {str(err).removeprefix('error: ')}") from None
   if info["task"] != "WalkGrab":
     raise SystemExit(f"error: mode {mode!r}: {arg} is a {info['task']} run; give a WalkGrab run")
-  return info
+  return checkpoint, info
 
 
-def _env(prior: str, worlds: int, mode: str) -> ManagerBasedRlEnv:
-  kind, _, arg = mode.partition(":")
-  if kind == "policy":
-    overrides = [o for o in _policy_run(mode)["overrides"] if not o.startswith("events.demo_start.")]
+def _env(prior: str, worlds: int, policy_run: tuple[Path, dict] | None) -> ManagerBasedRlEnv:
+  if policy_run is not None:
+    overrides = [o for o in policy_run[1]["overrides"] if not o.startswith("events.demo_start.")]
   else:
     overrides = [f"actions.hand.prior={prior}"]
   cfg = apply_overrides(make_task_cfg("WalkGrab"), [*overrides, f"scene.num_envs={worlds}", *_STARTS])
@@ -66,7 +66,7 @@ def _check(mode: str) -> None:
     raise SystemExit(f"error: mode {mode!r}: give zero, fixed:A (A > 0), greedy:B (B > 0) or policy:RUN")
 
 
-def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
+def run(env: ManagerBasedRlEnv, mode: str, steps: int, policy_run: tuple[Path, dict] | None = None) -> str:
   kind, _, arg = mode.partition(":")
   torch.manual_seed(0)
   hand = env.action_manager.terms["hand"]
@@ -80,10 +80,9 @@ def run(env: ManagerBasedRlEnv, mode: str, steps: int) -> str:
   n = env.num_envs
   env.reset()
   policy = None
-  if kind == "policy":
+  if policy_run is not None:
     from coordex.train.play import load_policy
-    checkpoint, info = load_run("checkpoint", arg)
-    vec_env, policy = load_policy(env, env.cfg, checkpoint, info)
+    vec_env, policy = load_policy(env, env.cfg, *policy_run)
     obs = vec_env.get_observations()
   start = joint_pos(env, "robot", names).clone()
   apply = hand.apply
@@ -141,15 +140,15 @@ def main() -> None:
       opts[key] = value
     else:
       _check(arg)
-      if arg.startswith("policy:"):
-        _policy_run(arg)  # every run checked before the first env is built
       modes.append(arg)
+  runs = {mode: _policy_run(mode) for mode in modes if mode.startswith("policy:")}  # before the first env
   for key in ("worlds", "steps"):
     if not opts[key].isdigit() or int(opts[key]) < 1:
       raise SystemExit(f"error: {key}={opts[key]!r}: give a whole number of at least 1")
   for mode in modes or ["zero"]:  # a new env each, so that a mode's starts do not depend on the ones before
     torch.manual_seed(0)
-    print(run(_env(opts["prior"], int(opts["worlds"]), mode), mode, int(opts["steps"])), flush=True)
+    env = _env(opts["prior"], int(opts["worlds"]), runs.get(mode))
+    print(run(env, mode, int(opts["steps"]), runs.get(mode)), flush=True)
 
 
 if __name__ == "__main__":

@@ -45,24 +45,25 @@ def recorded_launches():
   module's default."""
   seen: set[tuple[object, int]] = set()
   launch, launch_tiled = wp_context.launch, wp_context.launch_tiled
-  inside_tiled = [False]
+  inside_tiled = False
 
   def record(kernel, block_dim) -> None:
     size = int(block_dim) if block_dim is not None and int(block_dim) > 0 else kernel.module.options["block_dim"]
     seen.add((kernel.module, size))
 
   def recording_launch(kernel, *args, block_dim=None, **kwargs):
-    if not inside_tiled[0]:
+    if not inside_tiled:
       record(kernel, block_dim)
     return launch(kernel, *args, block_dim=block_dim, **kwargs)
 
   def recording_launch_tiled(kernel, *args, **kwargs):
+    nonlocal inside_tiled
     record(kernel, kwargs.get("block_dim"))
-    inside_tiled[0] = True
+    inside_tiled = True
     try:
       return launch_tiled(kernel, *args, **kwargs)
     finally:
-      inside_tiled[0] = False
+      inside_tiled = False
 
   wp.launch = wp_context.launch = recording_launch  # launch_tiled calls the module-level launch
   wp.launch_tiled = wp_context.launch_tiled = recording_launch_tiled
