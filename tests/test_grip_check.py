@@ -43,7 +43,7 @@ def test_the_grasp_prior_grips_within_the_bound_and_the_free_space_prior_does_no
 
 
 def test_the_shipped_walkgrab_policy_keeps_the_bottle_the_priors_alone_drop():
-  # Measured: the policy 5 of 8 worlds (19.6 grasped steps on average), zero residual 0 of 8 (1.1).
+  # Measured: the policy 7 of 8 worlds (26.6 grasped steps on average), zero residual 0 of 8 (1.1).
   out = subprocess.run([sys.executable, str(TOOL), "worlds=8", "steps=30", "policy:policies/walkgrab", "zero"],
                        capture_output=True, text=True, timeout=600)
   assert out.returncode == 0, out.stderr
