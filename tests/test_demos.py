@@ -11,13 +11,18 @@ from coordex.cli.demos import main as demos_main
 from coordex.motion.clip import load_clip
 from coordex.motion.collect import collect
 from coordex.motion.demo_cfg import list_demos, make_demo_cfg
+from coordex_tasks.demos.common import quat_mul, rotate, yaw_quat
+from coordex_tasks.demos.walkgrab import DEX3_SIDE_GRASP, WUJI_SIDE_GRASP
 from coordex_tasks.objects import SIDE_TABLE_HEIGHT
+from coordex_tasks.robots import DEX3
+from coordex_tasks.robots.g1_with_hand import WUJI_MOUNT_QUAT
 
 
 # Attempt 0 of seed 6 succeeds whether it runs alone or beside 1-3 other worlds: contacts are solved per
 # batch and Warp compiles its CPU kernels for the machine, so the physics differs at float precision, and
 # a grasp near its margin can flip. Seed 0's first attempt drops the bottle in some of these runs.
 SEED = 6
+DEX3_SEED = 1  # attempt 0 succeeds alone and beside 3 other worlds; beside 1 it loses the grip after success
 
 
 def test_fixed_seed_walkgrab_demonstration_succeeds(tmp_path):
@@ -43,6 +48,35 @@ def test_fixed_seed_walkgrab_demonstration_succeeds(tmp_path):
   assert np.abs(step - 0.5 * (robot.lin_vel[1:] + robot.lin_vel[:-1])).mean() < 0.05
   summary = json.loads((tmp_path / "report.json").read_text())["summary"]
   assert summary["clips"] == 1 and summary["attempts"] == 1
+
+
+def test_the_dex3_side_grasp_puts_the_bottle_where_its_power_grasp_holds_it_with_the_wuji_wrist_pose():
+  # DEX3_POWER_GRASP closes on a bottle whose axis runs along the palm's z through (0.14, 0.07) of the
+  # palm frame (tests/test_dex3_variant.py lifts it from there); the operator's grasp gap is 1.5 cm.
+  for yaw in (0.0, 0.8, -2.0):
+    turn = yaw_quat(yaw)
+    palm = rotate(turn, DEX3_SIDE_GRASP.palm_offset(0.015))
+    palm_quat = quat_mul(turn, np.array(DEX3_SIDE_GRASP.palm_quat))
+    bottle_in_palm = rotate(np.array([palm_quat[0], *-palm_quat[1:]]), -palm)
+    np.testing.assert_allclose(bottle_in_palm, [0.14, 0.0695, 0.0], atol=1e-3)
+    # Mounted on the G1's wrist, the wrist holds the same orientation as the WUJI hand's side grasp,
+    # so the reach the WUJI operator's IK found stays within the arm's joint ranges.
+    wrists = [quat_mul(quat_mul(turn, np.array(g.palm_quat)), np.array([m[0], *-np.array(m[1:])]))
+              for g, m in ((DEX3_SIDE_GRASP, (1.0, 0.0, 0.0, 0.0)), (WUJI_SIDE_GRASP, WUJI_MOUNT_QUAT))]
+    assert abs(float(np.dot(*wrists))) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_fixed_seed_walkgrab_dex3_demonstration_grips_the_bottle_with_the_dex3(tmp_path):
+  cfg = make_demo_cfg("WalkGrabDex3")
+  cfg.num_worlds = 1
+  report = collect(cfg, num=1, seed=DEX3_SEED, out=tmp_path, progress=False)
+  attempt = report.attempts[0]
+  assert attempt.success and not attempt.fell and attempt.file, attempt
+  clip = load_clip(tmp_path / attempt.file, fps=60)
+  assert set(DEX3.joint_names) <= set(clip.robot.joint_names) and "right_finger1_joint1" not in clip.robot.joint_names
+  bottle = clip.objects["bottle"].root.pos
+  assert clip.robot.root.pos[-1, 0] > 2.0 and bottle[-1, 2] - bottle[0, 2] > 0.02
+  assert attempt.meta["mean_speed_while_grasping"] > 0.2
 
 
 def test_demos_cli_refuses_bad_input_before_any_work(tmp_path, capsys):

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from coordex.cli import pipeline as pipeline_cli
+from coordex.motion.clip import load_clip
 from coordex.train import pipeline as pl
 from coordex.train.pipeline import EvalStage, Pipeline, PipelineCfg, PipelineError, TrainStage, apply_stage_settings
 
@@ -177,13 +178,19 @@ def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_and_its_policy_e
   body joints and the 7 Dex3-1 joints, which native MuJoCo replays open loop on the G1 + Dex3-1."""
   root = tmp_path / "walkgrab_dex3"
   pipeline_cli.main(["task=WalkGrabDex3", "preset=tiny", f"root={root}", "device=cpu",
-                     "shipped=leg_controller,demos,body_teacher,body_prior"])
+                     "shipped=leg_controller,demos,hand_demos,body_teacher,body_prior"])
   table = {r["stage"]: r for r in json.loads((root / "stages.json").read_text())}
   assert {s: r["state"] for s, r in table.items()} == {
-    "leg_controller": "shipped", "demos": "shipped", "hand_library": "done", "body_teacher": "shipped",
-    "hand_teacher": "done", "body_prior": "shipped", "hand_prior": "done", "walkgrab_dex3": "done", "eval": "done"}
+    "leg_controller": "shipped", "demos": "shipped", "hand_demos": "shipped", "hand_library": "done",
+    "body_teacher": "shipped", "hand_teacher": "done", "body_prior": "shipped", "hand_prior": "done",
+    "walkgrab_dex3": "done", "eval": "done"}
+  assert table["demos"]["artifact"].endswith("demos/walkgrab")
+  assert table["hand_demos"]["artifact"].endswith("demos/walkgrab_dex3")
   library = json.loads((Path(table["hand_library"]["artifact"]) / "library.json").read_text())
   assert library["hand"] == "dex3"
+  # The hand library comes from the G1 + Dex3-1 recordings, not retargeted from the WUJI ones.
+  first = load_clip(Path(table["hand_library"]["artifact"]) / "hand_000.npz", fps=60)
+  assert first.meta["source"].startswith("walkgrabdex3_") and "fingers_retargeted_from" not in first.meta
   task = json.loads((Path(table["walkgrab_dex3"]["artifact"]) / "task.json").read_text())
   assert task["task"] == "WalkGrabDex3"
   assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in task["overrides"]

@@ -10,7 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import torch
+
 from coordex.motion.clip import load_clip
+from coordex.motion.kinematics import forward_kinematics
+from coordex.scene import Scene, SceneCfg
+from coordex_tasks.robots import DEX3, WUJI
+from coordex_tasks.tracking_hand.hand_library import recorded_hand
 
 DEMOS = Path(__file__).resolve().parents[1] / "assets" / "demos"
 
@@ -24,11 +30,27 @@ def _clips(task: str):
   return [load_clip(f, fps=60) for f in files]
 
 
-def test_walkgrab_clips_carry_the_bottle_past_2_m():
-  for clip in _clips("walkgrab"):
+@pytest.mark.parametrize("task", ["walkgrab", "walkgrab_dex3"])
+def test_walkgrab_clips_carry_the_bottle_past_2_m(task):
+  for clip in _clips(task):
     assert 8.0 <= clip.duration_s <= 15.0
     bottle = clip.objects["bottle"].root.pos
     assert clip.robot.root.pos[:, 0].max() > 2.0 and bottle[:, 2].max() - bottle[0, 2] > 0.02
+
+
+@pytest.mark.parametrize("task", ["walkgrab", "walkgrab_dex3"])
+def test_walkgrab_clips_grip_the_bottle_with_their_hand_while_carrying_it(task):
+  hand = {"walkgrab": WUJI, "walkgrab_dex3": DEX3}[task]
+  model = Scene(SceneCfg(num_envs=1, entities={"robot": hand.robot()}), torch.device("cpu")).mj_model
+  for clip in _clips(task)[:4]:
+    assert recorded_hand(clip.robot.joint_names) is hand
+    kin = forward_kinematics(clip, model)
+    tips = np.stack([kin.site_pos_w[:, kin.site(s)] for s in hand.fingertip_sites], axis=1)
+    bottle = clip.objects["bottle"].root.pos
+    # 1 s before the end (the carry): the fingertips lie around the 3.25 cm bottle, off its axis by
+    # 3-8 cm on average (measured on the first four clips: Dex3-1 4.3-4.6 cm, WUJI 5.4-5.9 cm).
+    off_axis = np.linalg.norm((tips[-60] - bottle[-60])[:, :2], axis=1).mean()
+    assert 0.03 < off_axis < 0.08, (task, off_axis)
 
 
 def test_openfridge_clips_open_the_door_past_60_degrees_and_hold_it():

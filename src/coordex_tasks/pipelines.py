@@ -7,8 +7,8 @@ the same chain on their own demonstrations (the paper's task-specific body prior
 of theirs is shipped, so those two stages always train). The shipped leg controller
 and demonstrations stand in for stage 1 by default (`shipped=`), and the shipped teachers and priors
 can stand in for theirs. WalkGrabDex3 runs WalkGrab's chain with the Dex3-1 hand stages (its hand library
-retargeted from the WUJI demonstrations, its own hand teacher and prior, none shipped) and WalkGrab's
-body teacher and prior, which read the body joints only. The "tiny" preset runs every stage with a few worlds and iterations on the
+from the demonstrations recorded with the G1 + Dex3-1, `hand_demos`; its own hand teacher and prior) and
+WalkGrab's body teacher and prior, which read the body joints only. The "tiny" preset runs every stage with a few worlds and iterations on the
 CPU (the chain CI runs end to end).
 """
 
@@ -34,21 +34,29 @@ _SHIPPED_HAND = {
 }
 
 
+def _shipped_demos(demo: str) -> str:
+  return "demos/walkgrab_dex3" if demo == "WalkGrabDex3" else f"demos/{demo.lower()}"
+
+
 def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: HandSpec = WUJI,
-                  attempts: int = 50) -> tuple:
+                  attempts: int = 50, hand_demo: str | None = None) -> tuple:
   """Stage 1 to 4: leg controller, demonstrations, hand library, both teachers, both priors. `demo` names
   the demonstrations the body teacher and prior learn from (`attempts` of its operator when they are
   recorded); `body` the shipped body teacher and prior made from them (policies/body_tracking_<body>,
   priors/body_<body>), None where none is shipped: that body teacher then starts from the shipped
   WalkGrab teacher, which walks and already follows most of the other tasks' clips; `hand` the hand of
-  the hand stages."""
+  the hand stages; `hand_demo` the demonstrations of the robot carrying that hand, recorded by stage
+  `hand_demos` for the hand library (None: the hand library comes from `demo`'s)."""
   teacher_task, prior_task = _HAND_TASKS[hand.name]
   shipped_teacher, shipped_prior = _SHIPPED_HAND.get(hand.name, (None, None))
   return (
     TrainStage("leg_controller", task="G1WujiVelocity", init="policies/g1_velocity",
                shipped="policies/g1_wuji_velocity"),
-    DemosStage("demos", demo=demo, num=attempts, seed=0, leg_policy="{leg_controller}", shipped=f"demos/{demo.lower()}"),
-    HandLibraryStage("hand_library", source="{demos}", build=partial(build_hand_library, hand=hand)),
+    DemosStage("demos", demo=demo, num=attempts, seed=0, leg_policy="{leg_controller}", shipped=_shipped_demos(demo)),
+    *([DemosStage("hand_demos", demo=hand_demo, num=attempts, seed=0, leg_policy="{leg_controller}",
+                  shipped=_shipped_demos(hand_demo))] if hand_demo else []),
+    HandLibraryStage("hand_library", source="{hand_demos}" if hand_demo else "{demos}",
+                     build=partial(build_hand_library, hand=hand)),
     TrainStage("body_teacher", task="BodyTracking", overrides=("commands.motion.motions={demos}",),
                shipped=body and f"policies/body_tracking_{body}",
                init=None if body else "policies/body_tracking_walkgrab"),
@@ -64,20 +72,21 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
 
 
 def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | None = "walkgrab",
-                   hand: HandSpec = WUJI, attempts: int = 50) -> PipelineCfg:
-  """The prior stages (`_prior_stages(demo, body, hand, attempts)`), then `task` on the frozen priors (stage
-  `stage`) and its 50,000-episode evaluation."""
+                   hand: HandSpec = WUJI, attempts: int = 50, hand_demo: str | None = None) -> PipelineCfg:
+  """The prior stages (`_prior_stages(demo, body, hand, attempts, hand_demo)`), then `task` on the frozen
+  priors (stage `stage`) and its 50,000-episode evaluation."""
   return PipelineCfg(
     stages=(
-      *_prior_stages(demo, body, hand, attempts),
+      *_prior_stages(demo, body, hand, attempts, hand_demo),
       TrainStage(stage, task=task,
                  overrides=("actions.body.prior={body_prior}/prior", "actions.hand.prior={hand_prior}/prior")),
       EvalStage("eval", checkpoint=f"{{{stage}}}", episodes=50000, overrides=("scene.num_envs=10000",)),
     ),
-    default_shipped=("leg_controller", "demos"),
+    default_shipped=("leg_controller", "demos", *(("hand_demos",) if hand_demo else ())),
     presets={"tiny": {
       **_tiny("leg_controller", "body_teacher", "hand_teacher", "body_prior", "hand_prior", stage),
       "demos": ("num=1", "num_worlds=1"),
+      **({"hand_demos": ("num=1", "num_worlds=1")} if hand_demo else {}),
       "hand_library": ("synthetic=1",),
       "eval": ("episodes=2", "scene.num_envs=2", "episode_length_s=0.5"),
     }},
@@ -108,8 +117,18 @@ def openfridge_pipeline() -> PipelineCfg:
   return _task_pipeline("OpenFridge", "openfridge", demo="OpenFridge", body=None)
 
 
+GRASP_HAND_DEX3 = {
+  "hand_library": ("objects=true",),
+  "hand_teacher": ("task=HandGraspTrackingDex3", "init=policies/hand_tracking_dex3"),
+  "hand_prior": ("task=HandGraspPriorDex3",),
+}
+"""GRASP_HAND on the Dex3-1 (no grasping Dex3-1 teacher or prior is shipped: a new task drops the stand-in)."""
+
+
 def walkgrab_dex3_pipeline() -> PipelineCfg:
-  return _task_pipeline("WalkGrabDex3", "walkgrab_dex3", hand=DEX3)
+  cfg = _task_pipeline("WalkGrabDex3", "walkgrab_dex3", hand=DEX3, hand_demo="WalkGrabDex3")
+  cfg.presets["grasp_hand"] = GRASP_HAND_DEX3
+  return cfg
 
 
 register_pipeline("WalkGrab", walkgrab_pipeline)

@@ -20,26 +20,22 @@ from coordex.motion.ik import ArmIkCfg
 from coordex.motion.operator import Operator, OperatorOutput
 from coordex.scene import SceneCfg
 from coordex.scene.names import resolve_values
-from coordex_tasks.robots import (
-  G1_RIGHT_ARM_JOINTS,
-  WUJI_FINGER_NAMES,
-  WUJI_FINGERTIP_SITES,
-  WUJI_JOINT_NAMES,
-  fingertip_contact_sensors,
-)
+from coordex_tasks.robots import G1_RIGHT_ARM_JOINTS, WUJI, HandSpec
 from coordex_tasks.velocity.g1_wuji_env_cfg import G1WujiVelocityCfg
 
-PALM_BODY = "robot/right_palm_link"
 
-
-def recording_env_cfg(scene: SceneCfg, object_body: str, num_envs: int, episode_length_s: float) -> G1WujiVelocityCfg:
-  """G1WujiVelocity in `scene`, with fingertip sensors against `object_body` and external commands."""
+def recording_env_cfg(scene: SceneCfg, object_body: str, num_envs: int, episode_length_s: float,
+                      hand: HandSpec = WUJI) -> G1WujiVelocityCfg:
+  """G1WujiVelocity in `scene` (whose robot carries `hand`), with fingertip sensors against `object_body` and
+  external commands. The leg controller reads the body joints only, so it walks the G1 whichever hand it
+  carries."""
   cfg = G1WujiVelocityCfg()
   base = cfg.scene
   cfg.scene = dataclasses.replace(
     scene, num_envs=num_envs,
-    contact_sensors=(*base.contact_sensors, *scene.contact_sensors, *fingertip_contact_sensors(object_body)),
+    contact_sensors=(*base.contact_sensors, *scene.contact_sensors, *hand.contact_sensors(object_body)),
   )
+  cfg.commands.finger_targets.joint_names = hand.joint_names
   cfg.episode_length_s = episode_length_s
   cfg.commands.base_velocity.external = True
   cfg.commands.arm_targets.external = True
@@ -52,29 +48,33 @@ def recording_env_cfg(scene: SceneCfg, object_body: str, num_envs: int, episode_
   return cfg
 
 
-def right_arm_ik() -> ArmIkCfg:
-  return ArmIkCfg(frame=PALM_BODY, joints=tuple(f"robot/{j}" for j in G1_RIGHT_ARM_JOINTS))
+def right_arm_ik(hand: HandSpec = WUJI) -> ArmIkCfg:
+  """IK of the right arm's 7 joints for `hand`'s palm link."""
+  return ArmIkCfg(frame=f"robot/{hand.palm_body}", joints=tuple(f"robot/{j}" for j in G1_RIGHT_ARM_JOINTS))
 
 
-def finger_pose(values: dict[str, float], open_pose: np.ndarray) -> np.ndarray:
-  """A (20,) finger target from {pattern: value} over the open pose (a later pattern wins)."""
+def finger_pose(values: dict[str, float], open_pose: np.ndarray, hand: HandSpec = WUJI) -> np.ndarray:
+  """A finger target (`hand`'s joints) from {pattern: value} over the open pose (a later pattern wins)."""
   pose = open_pose.copy()
-  for index, value in resolve_values(values, list(WUJI_JOINT_NAMES), "WUJI joint").items():
+  for index, value in resolve_values(values, list(hand.joint_names), f"{hand.name} joint").items():
     pose[index] = value
   return pose
 
 
 class WorldReader:
-  """Numpy reads of the worlds' state that operators need, names resolved once."""
+  """Numpy reads of the worlds' state that operators need, names resolved once, for the robot's `hand`."""
 
-  def __init__(self, env: Any):
+  def __init__(self, env: Any, hand: HandSpec = WUJI):
     self.env = env
     mjm = env.scene.mj_model
     self.robot = env.scene["robot"]
-    self.palm_body = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, PALM_BODY)
-    self.tip_sites = [mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_SITE, f"robot/{s}") for s in WUJI_FINGERTIP_SITES]
-    self.tip_sensors = [env.scene.sensor(f"{finger}_tip_contact") for finger in WUJI_FINGER_NAMES]
-    self.finger_open = self.robot.nominal_joint_pos[self.robot.joint_columns(WUJI_JOINT_NAMES).index].cpu().numpy()
+    self.palm_body = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, f"robot/{hand.palm_body}")
+    self.tip_sites = [mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_SITE, f"robot/{s}") for s in hand.fingertip_sites]
+    missing = [name for name, i in zip(("palm", *hand.fingertip_sites), (self.palm_body, *self.tip_sites)) if i < 0]
+    if missing:
+      raise ValueError(f"WorldReader: the scene's robot has no {hand.name} {missing}; give the hand it carries")
+    self.tip_sensors = [env.scene.sensor(name) for name in hand.tip_sensors]
+    self.finger_open = self.robot.nominal_joint_pos[self.robot.joint_columns(hand.joint_names).index].cpu().numpy()
 
   def root(self, entity: str = "robot") -> tuple[np.ndarray, np.ndarray]:
     ent = self.env.scene[entity]
@@ -86,11 +86,11 @@ class WorldReader:
             self.env.sim.xquat[:, self.palm_body].cpu().numpy().astype(np.float64))
 
   def tips(self) -> np.ndarray:
-    """(N, 5, 3) fingertip site positions, thumb first."""
+    """(N, fingers, 3) fingertip site positions, thumb first."""
     return self.env.sim.site_xpos[:, self.tip_sites].cpu().numpy().astype(np.float64)
 
   def tip_forces(self) -> np.ndarray:
-    """(N, 5) contact force magnitude of each fingertip link on the object, thumb first."""
+    """(N, fingers) contact force magnitude of each fingertip link on the object, thumb first."""
     data = self.env.sim.sensordata.cpu().numpy()
     return np.stack([np.linalg.norm(data[:, s.adr + 1 : s.adr + 4], axis=1) for s in self.tip_sensors], axis=1)
 
@@ -159,13 +159,14 @@ def slerp_toward(current: np.ndarray, goal: np.ndarray, max_angle: float) -> np.
 class PalmOperator(Operator):
   """What the task operators share: world reads, one draw of the attempt's randomness per world (`_draw`,
   in the constructor, so a seed gives the same attempts), and the palm and finger targets they move.
-  Subclasses set `cfg` (with a `palm_turn_rate`) and `phases`."""
+  Subclasses set `cfg` (with a `palm_turn_rate`) and `phases`, and `hand` if the robot carries another."""
 
   cfg: Any
+  hand: HandSpec = WUJI
 
   def __init__(self, env: Any, seed: int):
     super().__init__(env, seed)
-    self.read = WorldReader(env)
+    self.read = WorldReader(env, self.hand)
     self.dt = env.step_dt
     n = self.num_worlds
     self.params = [self._draw(rng) for rng in self.rngs]

@@ -44,7 +44,16 @@ from coordex_tasks.demos.common import (
   yaw_quat,
 )
 from coordex_tasks.objects import BOTTLE_HEIGHT, BOTTLE_RADIUS, SIDE_TABLE_HEIGHT
-from coordex_tasks.robots import WUJI, WUJI_PALM_SURFACE, WUJI_POWER_GRASP, WUJI_SIDE_GRASP_QUAT, HandSpec, g1_wuji_entity
+from coordex_tasks.robots import (
+  DEX3,
+  WUJI,
+  WUJI_PALM_SURFACE,
+  WUJI_SIDE_GRASP_QUAT,
+  HandSpec,
+  g1_dex3_entity,
+  g1_wuji_entity,
+)
+from coordex_tasks.robots.dex3 import DEX3_GRASP_ALONG, DEX3_PALM_SURFACE, DEX3_SIDE_GRASP_QUAT
 from coordex_tasks.scenes import WalkGrabLayout, walkgrab_scene
 
 STAND, WALK, REACH, APPROACH, CLOSE, LIFT, CARRY, DONE, FAILED = range(9)
@@ -69,7 +78,7 @@ def commanded_fingers(clip: MotionClip, hand: HandSpec = WUJI) -> np.ndarray:
   Clips store measured joints. A hand closed on the bottle stalls about 0.3 rad short of the power
   grasp; that gap between target and joint is what presses the fingertips on the bottle."""
   close_time = clip.meta.get("operator", {}).get("close_time")
-  if clip.meta.get("task") != "WalkGrab" or close_time is None:
+  if clip.meta.get("task") not in ("WalkGrab", "WalkGrabDex3") or close_time is None:
     raise ValueError(f"commanded fingers: the clip (meta task {clip.meta.get('task')!r}) is no WalkGrab "
                      "demonstration with an operator close_time; give WalkGrab demonstrations (demos/walkgrab)")
   names = list(clip.robot.joint_names)
@@ -84,6 +93,27 @@ def commanded_fingers(clip: MotionClip, hand: HandSpec = WUJI) -> np.ndarray:
   start = int(np.argmax(closing)) - round(CLOSING * frames) - 1 if closing.any() else len(q)
   k = np.clip((np.arange(len(q)) - start) / frames, 0.0, 1.0)[:, None]
   return open_ + k * (closed - open_)
+
+
+@dataclasses.dataclass(frozen=True)
+class SideGrasp:
+  """Where a hand's palm link sits when it holds the upright bottle from the side. The grasp frame is the
+  bottle's centre turned about z by the attempt's grasp yaw; the palm comes from its -x side."""
+
+  palm_quat: tuple[float, float, float, float]
+  """The palm link's orientation in the grasp frame."""
+  surface: float
+  """Distance from the palm link's origin to its palm face, along the palm normal [m]."""
+  along: float
+  """Grasp-frame y of the palm link's origin [m]: how far along the fingers the bottle's axis lies."""
+
+  def palm_offset(self, gap: float) -> np.ndarray:
+    """The palm link's origin in the grasp frame, `gap` between the palm face and the bottle, at its centre's height."""
+    return np.array([-(BOTTLE_RADIUS + self.surface + gap), self.along, 0.0])
+
+
+WUJI_SIDE_GRASP = SideGrasp(WUJI_SIDE_GRASP_QUAT, WUJI_PALM_SURFACE, 0.075)
+DEX3_SIDE_GRASP = SideGrasp(DEX3_SIDE_GRASP_QUAT, DEX3_PALM_SURFACE, DEX3_GRASP_ALONG)
 
 
 @dataclasses.dataclass
@@ -125,13 +155,14 @@ class WalkGrabOperatorCfg:
 class WalkGrabOperator(PalmOperator):
   cfg = WalkGrabOperatorCfg()
   phases = PHASES
+  grasp_geometry: SideGrasp = WUJI_SIDE_GRASP
 
   def __init__(self, env, seed: int):
     super().__init__(env, seed)
     n = self.num_worlds
     self.home_rel = [None] * n
     self.hold_rel = [None] * n
-    self.closed = finger_pose(WUJI_POWER_GRASP, self.read.finger_open)
+    self.closed = finger_pose(self.hand.power_grasp, self.read.finger_open, self.hand)
     self.bottle_start = np.zeros((n, 3))
     self.speed_log: list[list[float]] = [[] for _ in range(n)]
     self.grasp: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n
@@ -164,9 +195,9 @@ class WalkGrabOperator(PalmOperator):
   def _grasp_pose(self, w: int, bottle: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
     p = self.params[w]
     turn = yaw_quat(p["grasp_yaw"])
-    offset = rotate(turn, np.array([-(BOTTLE_RADIUS + WUJI_PALM_SURFACE + gap), 0.075, 0.0]))
+    offset = rotate(turn, self.grasp_geometry.palm_offset(gap))
     pos = bottle + offset + np.array([0.0, 0.0, p["grasp_height"]])
-    return pos, quat_mul(turn, np.array(WUJI_SIDE_GRASP_QUAT))
+    return pos, quat_mul(turn, np.array(self.grasp_geometry.palm_quat))
 
   def step(self, t: int) -> OperatorOutput:
     c = self.cfg
@@ -284,3 +315,24 @@ class WalkGrabDemoCfg(DemoCfg, demo="WalkGrab"):
 
   def settings(self) -> DemoSettings:
     return DemoSettings(operator=WalkGrabOperator, ik=right_arm_ik(), objects=("bottle",))
+
+
+class WalkGrabDex3Operator(WalkGrabOperator):
+  """The same operator for the G1 + Dex3-1: its side grasp holds the bottle between the thumb and the two
+  fingers, the palm a little lower (the index above the thumb, the middle below)."""
+
+  cfg = WalkGrabOperatorCfg(grasp_height=(0.025, 0.035))
+  hand = DEX3
+  grasp_geometry = DEX3_SIDE_GRASP
+
+
+@dataclasses.dataclass
+class WalkGrabDex3DemoCfg(DemoCfg, demo="WalkGrabDex3"):
+  """WalkGrab recorded with the G1 + Dex3-1 (the hand-variant's demonstrations)."""
+
+  def env_cfg(self, num_envs: int):
+    scene = walkgrab_scene(g1_dex3_entity(), num_envs)
+    return recording_env_cfg(scene, "bottle/body", num_envs, episode_length_s=20.0, hand=DEX3)
+
+  def settings(self) -> DemoSettings:
+    return DemoSettings(operator=WalkGrabDex3Operator, ik=right_arm_ik(DEX3), objects=("bottle",))

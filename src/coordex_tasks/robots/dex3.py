@@ -38,6 +38,15 @@ DEX3_PALM_SITE_POS = (0.09, 0.022, 0.0)
 """On the palm face the fingers close toward (+y of the palm frame), at its distal end: next to where the
 power grasp holds the 6.5 cm bottle, whose axis then runs along the palm's z through (0.14, 0.07)."""
 
+DEX3_SIDE_GRASP_QUAT = (math.sqrt(0.5), 0.0, 0.0, -math.sqrt(0.5))
+"""Palm orientation of a side grasp of an upright cylinder: palm normal (+y palm) along world +x, fingers
+(+x palm) along world -y, palm z up (the index above the thumb, the middle below). Mounted on the G1's
+wrist this is the same wrist orientation as the WUJI hand's side grasp."""
+DEX3_PALM_SURFACE = DEX3_PALM_SITE_POS[1]
+"""Palm-frame y of the palm face [m]."""
+DEX3_GRASP_ALONG = 0.14
+"""Palm-frame x of the grasped bottle's axis [m]: between the thumb and the two fingers (DEX3_POWER_GRASP)."""
+
 DEX3_OPEN_JOINT_POS = {"right_hand_.*_joint": 0.0}
 """Every joint at zero: fingers straight, thumb in the palm plane."""
 

@@ -16,9 +16,11 @@ chosen: at most 1 per step, a fifth of the positive tracking weights' sum of 5.0
 fingertip pressing rather than one pressing hard. Synthetic clips park the bottle 1 m below the
 palm. Observations are HandTracking's, so the teacher's and the prior's inputs do not see the bottle.
 
-HandGraspTrackingDex3 is the same task on the Dex3-1 hand, from a Dex3-1 library with the bottle
-(`coordex-demos hand_library=demos/hand_grasp_dex3 hand=dex3 objects=true`), whose fingers are
-retargeted by closure from the WUJI demonstrations'.
+HandGraspTrackingDex3 is the same task on the Dex3-1 hand, from a Dex3-1 library with the bottle made
+from the demonstrations recorded with the G1 + Dex3-1 (`coordex-demos hand_library=demos/hand_grasp_dex3
+hand=dex3 objects=true source=demos/walkgrab_dex3`): their palm holds the bottle where the Dex3-1 grips
+it. (A library retargeted from the WUJI demonstrations puts the bottle where the WUJI palm held it, out
+of the Dex3-1 fingers' reach: docs/hands.md.)
 """
 
 from __future__ import annotations
@@ -58,7 +60,10 @@ GRASP_OBJECT = "bottle"
 GRASP_LIBRARY = "demos/hand_grasp"
 """Where `coordex-demos hand_library=demos/hand_grasp objects=true` writes the library."""
 DEX3_GRASP_LIBRARY = "demos/hand_grasp_dex3"
-"""Where `coordex-demos hand_library=demos/hand_grasp_dex3 hand=dex3 objects=true` writes the Dex3-1's."""
+"""Where `coordex-demos hand_library=demos/hand_grasp_dex3 hand=dex3 objects=true source=demos/walkgrab_dex3`
+writes the Dex3-1's."""
+GRASP_SOURCES = {"wuji": "", "dex3": " source=demos/walkgrab_dex3"}
+"""The demonstrations each hand's grasp library is made from (beyond the default demos/walkgrab)."""
 
 
 def hand_grasp_scene(hand_spec: HandSpec = WUJI) -> SceneCfg:
@@ -83,7 +88,8 @@ def _grasp_command(hand_spec: HandSpec, library: str = GRASP_LIBRARY) -> mdp.Mot
   command = hand_motion_command(hand_spec, library)
   command.objects = (GRASP_OBJECT,)
   which = "" if hand_spec is WUJI else f" hand={hand_spec.name}"
-  command.make_hint = f"coordex-demos hand_library={library}{which} objects=true makes them, with the bottle"
+  command.make_hint = (f"coordex-demos hand_library={library}{which} objects=true{GRASP_SOURCES[hand_spec.name]} "
+                       "makes them, with the bottle")
   return command
 
 
