@@ -1,4 +1,5 @@
-"""Demonstrations on the cpu: a fixed-seed WalkGrab attempt succeeds and its clip is physical and valid."""
+"""Demonstrations on the cpu: a fixed-seed WalkGrab attempt succeeds and its clip is physical and valid, with
+the WUJI hand and with the Dex3-1 (whose side grasp puts the bottle where its power grasp holds it)."""
 
 from __future__ import annotations
 
@@ -25,13 +26,18 @@ SEED = 6
 DEX3_SEED = 1  # attempt 0 succeeds alone and beside 3 other worlds; beside 1 it loses the grip after success
 
 
-def test_fixed_seed_walkgrab_demonstration_succeeds(tmp_path):
-  cfg = make_demo_cfg("WalkGrab")
+def _one_successful_attempt(demo: str, seed: int, out):
+  """Record attempt 0 of `seed` alone; it must succeed: (the attempt, its clip)."""
+  cfg = make_demo_cfg(demo)
   cfg.num_worlds = 1
-  report = collect(cfg, num=1, seed=SEED, out=tmp_path, progress=False)
+  report = collect(cfg, num=1, seed=seed, out=out, progress=False)
   attempt = report.attempts[0]
   assert attempt.success and not attempt.fell and attempt.file, attempt
-  clip = load_clip(tmp_path / attempt.file, fps=60)
+  return attempt, load_clip(out / attempt.file, fps=60)
+
+
+def test_fixed_seed_walkgrab_demonstration_succeeds(tmp_path):
+  attempt, clip = _one_successful_attempt("WalkGrab", SEED, tmp_path)
   assert 8.0 <= clip.duration_s <= 15.0
   robot, bottle = clip.robot.root, clip.objects["bottle"].root
   # Success (tab:task_success): root past x = 2 m, the bottle lifted more than 2 cm, never a fall.
@@ -59,20 +65,14 @@ def test_the_dex3_side_grasp_puts_the_bottle_where_its_power_grasp_holds_it_with
     palm_quat = quat_mul(turn, np.array(DEX3_SIDE_GRASP.palm_quat))
     bottle_in_palm = rotate(np.array([palm_quat[0], *-palm_quat[1:]]), -palm)
     np.testing.assert_allclose(bottle_in_palm, [0.14, 0.0695, 0.0], atol=1e-3)
-    # Mounted on the G1's wrist, the wrist holds the same orientation as the WUJI hand's side grasp,
-    # so the reach the WUJI operator's IK found stays within the arm's joint ranges.
+    # Mounted on the G1's wrist, the wrist holds the same orientation as in the WUJI hand's side grasp.
     wrists = [quat_mul(quat_mul(turn, np.array(g.palm_quat)), np.array([m[0], *-np.array(m[1:])]))
               for g, m in ((DEX3_SIDE_GRASP, (1.0, 0.0, 0.0, 0.0)), (WUJI_SIDE_GRASP, WUJI_MOUNT_QUAT))]
     assert abs(float(np.dot(*wrists))) == pytest.approx(1.0, abs=1e-9)
 
 
 def test_fixed_seed_walkgrab_dex3_demonstration_grips_the_bottle_with_the_dex3(tmp_path):
-  cfg = make_demo_cfg("WalkGrabDex3")
-  cfg.num_worlds = 1
-  report = collect(cfg, num=1, seed=DEX3_SEED, out=tmp_path, progress=False)
-  attempt = report.attempts[0]
-  assert attempt.success and not attempt.fell and attempt.file, attempt
-  clip = load_clip(tmp_path / attempt.file, fps=60)
+  attempt, clip = _one_successful_attempt("WalkGrabDex3", DEX3_SEED, tmp_path)
   assert set(DEX3.joint_names) <= set(clip.robot.joint_names) and "right_finger1_joint1" not in clip.robot.joint_names
   bottle = clip.objects["bottle"].root.pos
   assert clip.robot.root.pos[-1, 0] > 2.0 and bottle[-1, 2] - bottle[0, 2] > 0.02

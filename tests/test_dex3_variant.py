@@ -1,6 +1,6 @@
 """The Dex3-1 variant of the hand stages and of WalkGrab: the hand spec's grasp lifts the bottle, the hand
-library retargets the WUJI demonstrations onto it, and the Dex3-1 tasks lay out and wire their terms to
-its three fingers."""
+library retargets the WUJI demonstrations onto it, the Dex3-1 tasks lay out and wire their terms to
+its three fingers, and WalkGrabDex3 starts from the G1 + Dex3-1 demonstrations."""
 
 from __future__ import annotations
 
@@ -154,3 +154,23 @@ def test_walkgrab_dex3_reads_the_dex3_hand_in_every_hand_term():
   wuji = make_task_cfg("WalkGrab")
   assert wuji.rewards.grasp_force.params["hand"].tip_sensors == WUJI.tip_sensors
   assert wuji.observations.hand_prior.joint_pos.params["joint_names"] == WUJI.joint_names
+
+
+def test_walkgrab_dex3_demonstration_starts_write_the_dex3_recordings_exactly():
+  cfg = apply_overrides(make_task_cfg("WalkGrabDex3"),
+                        ["scene.num_envs=2", "device=cpu", "events.demo_start.share=1.0"])
+  assert cfg.events.demo_start.clips == "demos/walkgrab_dex3"
+  env = ManagerBasedRlEnv(cfg)
+  env.reset()
+  robot = env.scene["robot"]
+  clips = [load_clip(f, fps=60) for f in sorted((DEMO.parents[1] / "walkgrab_dex3").glob("*.npz"))]
+  names = list(clips[0].robot.joint_names)
+  columns = [names.index(n) for n in robot.joint_names]
+  window = round(cfg.events.demo_start.window_s[0] * 60)  # the starts come from each clip's last 3.5 s
+  frames = np.concatenate([c.robot.joint_pos[-window - 1:, columns] for c in clips])
+  home = robot.default_joint_pos[0].numpy()
+  assert np.abs(frames - home).max(axis=1).min() > 0.05  # none of those frames is the home pose
+  for world in range(2):
+    q = env.sim.qpos[world, robot.joint_qpos_adr].numpy()
+    # Every joint, the Dex3-1's seven among them, is a recorded frame's.
+    assert np.abs(frames - q).max(axis=1).min() < 1e-5

@@ -1,5 +1,5 @@
 """tools/grip_check.py: from demonstration starts in the carry, the operator's power-grasp targets keep the
-bottle grasped, the hand prior at zero residual runs, the shipped grasp prior grips within the residual's bound
+bottle grasped (WUJI and Dex3-1), the hand prior at zero residual runs, the shipped grasp prior grips within the residual's bound
 where the free-space prior does not, the shipped WalkGrab policy keeps the bottle that the priors alone drop,
 and a bad mode is refused before any env is built."""
 
@@ -15,9 +15,10 @@ import pytest
 TOOL = Path(__file__).resolve().parents[1] / "tools" / "grip_check.py"
 
 
-def test_the_power_grasp_holds_from_demonstration_starts():
-  out = subprocess.run([sys.executable, str(TOOL), "worlds=2", "steps=12", "fixed:1", "zero"], capture_output=True,
-                       text=True, timeout=600)
+@pytest.mark.parametrize("task", ["WalkGrab", "WalkGrabDex3"])
+def test_the_power_grasp_holds_from_demonstration_starts(task):
+  out = subprocess.run([sys.executable, str(TOOL), f"task={task}", "worlds=2", "steps=12", "fixed:1", "zero"],
+                       capture_output=True, text=True, timeout=600)
   assert out.returncode == 0, out.stderr
   fixed, zero = out.stdout.strip().splitlines()
   assert re.match(r"fixed:1: 2 of 2 worlds grasped for 10\+ of 12 steps", fixed), fixed
@@ -58,6 +59,9 @@ def test_the_shipped_walkgrab_policy_keeps_the_bottle_the_priors_alone_drop():
 @pytest.mark.parametrize("argv, fragment", [
   (["fixed:-1"], "give zero, fixed:A (A > 0), greedy:B (B > 0) or policy:RUN"),
   (["zero", "policy:policies/g1_velocity"], "is a G1Velocity run; give a WalkGrab run"),
+  (["task=WalkGrabDex3", "policy:policies/walkgrab"], "is a WalkGrab run; give a WalkGrabDex3 run"),
+  (["task=HandGrasp", "zero"], "task='HandGrasp': give one of WalkGrab, WalkGrabDex3"),
+  (["prior=", "zero"], "prior='': give a prior folder"),
   (["policy:policies/nope"], "checkpoint=policies/nope does not exist"),
 ])
 def test_a_bad_mode_is_refused(argv, fragment):

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import torch
 
 from coordex.motion.clip import load_clip

@@ -6,11 +6,15 @@ predicate holds while the body prior runs at zero residual and the hand is drive
     fixed:A        fixed finger targets: start pose + A x (power grasp - start pose)
     greedy:B       each step, the hand residual in [-B, B]^12 (30 Adam steps through the decoder) that
                    puts the targets furthest past the joints in the closing direction
-    policy:RUN     a trained WalkGrab run's mean action for body and hand, in the env of its task.json
+    policy:RUN     a trained run's (of task=) mean action for body and hand, in the env of its task.json
                    (its priors, not prior=)
 
     python tools/grip_check.py [prior=priors/hand_wuji_grasp/prior] [worlds=16] [steps=60] zero fixed:0.75 greedy:1
     python tools/grip_check.py policy:policies/walkgrab
+    python tools/grip_check.py task=WalkGrabDex3 [prior=priors/hand_dex3/prior] zero greedy:1
+
+task= is WalkGrab (G1 + WUJI, the default) or WalkGrabDex3 (G1 + Dex3-1, starting from its own
+demonstrations); prior= defaults to the task's hand prior.
 
 Prints, per mode, the worlds grasped for at least 5/6 of the steps, the mean grasped steps and the
 share of episodes still running; greedy modes also the mean gap of the decoded targets [rad] (before
@@ -30,29 +34,31 @@ from coordex.envs import ManagerBasedRlEnv
 from coordex.envs.registry import make_task_cfg
 from coordex.mdp.state import joint_pos
 from coordex.train.overrides import apply_overrides
-from coordex_tasks.robots import WUJI
+from coordex_tasks.robots import DEX3, WUJI, HandSpec
 
 _STARTS = ["device=cpu", "events.demo_start.share=1.0", "events.demo_start.window_s=[2.0,1.0]"]
+TASKS = {"WalkGrab": WUJI, "WalkGrabDex3": DEX3}
+"""Task -> the hand its robot carries."""
 
 
-def _policy_run(mode: str) -> tuple[Path, dict]:
-  """The checkpoint and task.json of a policy:RUN mode's run; refused unless it is a WalkGrab run."""
+def _policy_run(mode: str, task: str) -> tuple[Path, dict]:
+  """The checkpoint and task.json of a policy:RUN mode's run; refused unless it is a run of `task`."""
   arg = mode.partition(":")[2]
   try:
     checkpoint, info = load_run("checkpoint", arg)
   except (UsageError, FileNotFoundError, ValueError) as err:
     raise SystemExit(f"error: mode {mode!r}: {str(err).removeprefix('error: ')}") from None
-  if info["task"] != "WalkGrab":
-    raise SystemExit(f"error: mode {mode!r}: {arg} is a {info['task']} run; give a WalkGrab run")
+  if info["task"] != task:
+    raise SystemExit(f"error: mode {mode!r}: {arg} is a {info['task']} run; give a {task} run (task={task})")
   return checkpoint, info
 
 
-def _env(prior: str, worlds: int, policy_run: tuple[Path, dict] | None) -> ManagerBasedRlEnv:
+def _env(task: str, prior: str, worlds: int, policy_run: tuple[Path, dict] | None) -> ManagerBasedRlEnv:
   if policy_run is not None:
     overrides = [o for o in policy_run[1]["overrides"] if not o.startswith("events.demo_start.")]
   else:
     overrides = [f"actions.hand.prior={prior}"]
-  cfg = apply_overrides(make_task_cfg("WalkGrab"), [*overrides, f"scene.num_envs={worlds}", *_STARTS])
+  cfg = apply_overrides(make_task_cfg(task), [*overrides, f"scene.num_envs={worlds}", *_STARTS])
   return ManagerBasedRlEnv(cfg)
 
 
@@ -66,16 +72,17 @@ def _check(mode: str) -> None:
     raise SystemExit(f"error: mode {mode!r}: give zero, fixed:A (A > 0), greedy:B (B > 0) or policy:RUN")
 
 
-def run(env: ManagerBasedRlEnv, mode: str, steps: int, policy_run: tuple[Path, dict] | None = None) -> str:
+def run(env: ManagerBasedRlEnv, mode: str, steps: int, policy_run: tuple[Path, dict] | None = None,
+        spec: HandSpec = WUJI) -> str:
   kind, _, arg = mode.partition(":")
   torch.manual_seed(0)
   hand = env.action_manager.terms["hand"]
   robot = env.scene["robot"]
-  names = tuple(WUJI.joint_names)
+  names = tuple(spec.joint_names)
   cols = [robot.joint_names.index(j) for j in names]
   default = robot.default_joint_pos[:, cols]
-  closed = torch.as_tensor(WUJI.pose(WUJI.power_grasp), dtype=torch.float32)
-  sign = torch.sign(closed - torch.as_tensor(WUJI.pose({}), dtype=torch.float32))
+  closed = torch.as_tensor(spec.pose(spec.power_grasp), dtype=torch.float32)
+  sign = torch.sign(closed - torch.as_tensor(spec.pose({}), dtype=torch.float32))
   sign[sign == 0] = 1.0
   n = env.num_envs
   env.reset()
@@ -130,7 +137,7 @@ def run(env: ManagerBasedRlEnv, mode: str, steps: int, policy_run: tuple[Path, d
 
 
 def main() -> None:
-  opts = {"prior": "priors/hand_wuji_grasp/prior", "worlds": "16", "steps": "60"}
+  opts = {"task": "WalkGrab", "prior": None, "worlds": "16", "steps": "60"}
   modes = []
   for arg in sys.argv[1:]:
     key, sep, value = arg.partition("=")
@@ -141,14 +148,20 @@ def main() -> None:
     else:
       _check(arg)
       modes.append(arg)
-  runs = {mode: _policy_run(mode) for mode in modes if mode.startswith("policy:")}  # before the first env
+  if opts["task"] not in TASKS:
+    raise SystemExit(f"error: task={opts['task']!r}: give one of {', '.join(TASKS)}")
+  if opts["prior"] == "":
+    raise SystemExit("error: prior='': give a prior folder (a distillation run's <run>/prior) or leave prior= out")
+  spec = TASKS[opts["task"]]
+  prior = opts["prior"] or make_task_cfg(opts["task"]).actions.hand.prior
+  runs = {mode: _policy_run(mode, opts["task"]) for mode in modes if mode.startswith("policy:")}  # before any env
   for key in ("worlds", "steps"):
     if not opts[key].isdigit() or int(opts[key]) < 1:
       raise SystemExit(f"error: {key}={opts[key]!r}: give a whole number of at least 1")
   for mode in modes or ["zero"]:  # a new env each, so that a mode's starts do not depend on the ones before
     torch.manual_seed(0)
-    env = _env(opts["prior"], int(opts["worlds"]), runs.get(mode))
-    print(run(env, mode, int(opts["steps"]), runs.get(mode)), flush=True)
+    env = _env(opts["task"], prior, int(opts["worlds"]), runs.get(mode))
+    print(run(env, mode, int(opts["steps"]), runs.get(mode), spec), flush=True)
 
 
 if __name__ == "__main__":

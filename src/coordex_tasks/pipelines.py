@@ -86,7 +86,8 @@ def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | No
     presets={"tiny": {
       **_tiny("leg_controller", "body_teacher", "hand_teacher", "body_prior", "hand_prior", stage),
       "demos": ("num=1", "num_worlds=1"),
-      **({"hand_demos": ("num=1", "num_worlds=1")} if hand_demo else {}),
+      # attempt 0 of seed 1 succeeds alone (tests/test_demos.py); seed 0's does not
+      **({"hand_demos": ("num=1", "num_worlds=1", "seed=1")} if hand_demo else {}),
       "hand_library": ("synthetic=1",),
       "eval": ("episodes=2", "scene.num_envs=2", "episode_length_s=0.5"),
     }},

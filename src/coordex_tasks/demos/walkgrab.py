@@ -5,9 +5,9 @@ The operator's state machine, per world:
     stand     0.5 s still, then the walking speed ramps up over 1 s
     walk      palm held at its home pose relative to the pelvis
     reach     once the bottle is `reach_distance` ahead: the palm target moves (bounded speed) to a
-              pre-grasp pose 5 cm from the bottle, palm facing it, thumb up; walking slows to the
+              pre-grasp pose 5 cm from the bottle, palm facing it (the hand's SideGrasp); walking slows to the
               grasp speed (0.25-0.32 m/s: it never stops)
-    approach  the palm target moves slowly (0.2 m/s) to the grasp pose (palm 3 mm from the bottle)
+    approach  the palm target moves slowly (0.3 m/s) to the grasp pose (palm 1.5 cm from the bottle)
     close     the fingers close over `close_time`; the palm target stays with the bottle
     lift      once the fingers are closed and have settled for 0.15 s with the thumb and two more
               fingertips pressing on the bottle (> 1 N): the palm rises by `lift_height` in place
@@ -46,14 +46,17 @@ from coordex_tasks.demos.common import (
 from coordex_tasks.objects import BOTTLE_HEIGHT, BOTTLE_RADIUS, SIDE_TABLE_HEIGHT
 from coordex_tasks.robots import (
   DEX3,
+  DEX3_GRASP_ALONG,
+  DEX3_PALM_SURFACE,
+  DEX3_SIDE_GRASP_QUAT,
   WUJI,
+  WUJI_GRASP_ALONG,
   WUJI_PALM_SURFACE,
   WUJI_SIDE_GRASP_QUAT,
   HandSpec,
   g1_dex3_entity,
   g1_wuji_entity,
 )
-from coordex_tasks.robots.dex3 import DEX3_GRASP_ALONG, DEX3_PALM_SURFACE, DEX3_SIDE_GRASP_QUAT
 from coordex_tasks.scenes import WalkGrabLayout, walkgrab_scene
 
 STAND, WALK, REACH, APPROACH, CLOSE, LIFT, CARRY, DONE, FAILED = range(9)
@@ -80,7 +83,7 @@ def commanded_fingers(clip: MotionClip, hand: HandSpec = WUJI) -> np.ndarray:
   close_time = clip.meta.get("operator", {}).get("close_time")
   if clip.meta.get("task") not in ("WalkGrab", "WalkGrabDex3") or close_time is None:
     raise ValueError(f"commanded fingers: the clip (meta task {clip.meta.get('task')!r}) is no WalkGrab "
-                     "demonstration with an operator close_time; give WalkGrab demonstrations (demos/walkgrab)")
+                     "demonstration with an operator close_time; give WalkGrab demonstrations (demos/walkgrab, demos/walkgrab_dex3)")
   names = list(clip.robot.joint_names)
   missing = [j for j in hand.joint_names if j not in names]
   if missing:
@@ -112,7 +115,7 @@ class SideGrasp:
     return np.array([-(BOTTLE_RADIUS + self.surface + gap), self.along, 0.0])
 
 
-WUJI_SIDE_GRASP = SideGrasp(WUJI_SIDE_GRASP_QUAT, WUJI_PALM_SURFACE, 0.075)
+WUJI_SIDE_GRASP = SideGrasp(WUJI_SIDE_GRASP_QUAT, WUJI_PALM_SURFACE, WUJI_GRASP_ALONG)
 DEX3_SIDE_GRASP = SideGrasp(DEX3_SIDE_GRASP_QUAT, DEX3_PALM_SURFACE, DEX3_GRASP_ALONG)
 
 
@@ -131,7 +134,8 @@ class WalkGrabOperatorCfg:
   """Rotation of the side grasp about the bottle axis: the fingers point right-forward and the palm
   sits behind the bottle, so the forearm points ahead the way the arm reaches."""
   grasp_height: tuple[float, float] = (0.045, 0.055)
-  """Palm centre above the bottle's centre [m] (6 cm below its top: the thumb comes over the top face)."""
+  """Palm link origin above the bottle's centre [m]. WUJI: 6 cm below its top, the thumb comes over the top
+  face; the Dex3-1 operator's is lower (WalkGrabDex3Operator)."""
   close_time: tuple[float, float] = (0.25, 0.35)
   reach_distance: float = 1.0
   """Bottle x minus pelvis x at which the reach starts [m]."""

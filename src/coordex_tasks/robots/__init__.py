@@ -13,7 +13,14 @@ from coordex_tasks.robots.g1 import (
   g1_action_scale,
   g1_entity,
 )
-from coordex_tasks.robots.dex3 import DEX3_FINGERTIP_SITES, DEX3_JOINT_NAMES, dex3_entity
+from coordex_tasks.robots.dex3 import (
+  DEX3_FINGERTIP_SITES,
+  DEX3_GRASP_ALONG,
+  DEX3_JOINT_NAMES,
+  DEX3_PALM_SURFACE,
+  DEX3_SIDE_GRASP_QUAT,
+  dex3_entity,
+)
 from coordex_tasks.robots.g1_with_hand import (
   G1_DEX3_HOME_JOINT_POS,
   G1_WUJI_HOME_JOINT_POS,
@@ -25,6 +32,7 @@ from coordex_tasks.robots.wuji_hand import (
   WUJI_FINGER_NAMES,
   WUJI_FINGERTIP_BODIES,
   WUJI_FINGERTIP_SITES,
+  WUJI_GRASP_ALONG,
   WUJI_JOINT_NAMES,
   WUJI_OPEN_JOINT_POS,
   WUJI_PALM_BODY,
@@ -51,7 +59,10 @@ __all__ = [
   "g1_action_scale",
   "g1_entity",
   "DEX3_FINGERTIP_SITES",
+  "DEX3_GRASP_ALONG",
   "DEX3_JOINT_NAMES",
+  "DEX3_PALM_SURFACE",
+  "DEX3_SIDE_GRASP_QUAT",
   "dex3_entity",
   "G1_DEX3_HOME_JOINT_POS",
   "G1_WUJI_HOME_JOINT_POS",
@@ -61,6 +72,7 @@ __all__ = [
   "WUJI_FINGER_NAMES",
   "WUJI_FINGERTIP_BODIES",
   "WUJI_FINGERTIP_SITES",
+  "WUJI_GRASP_ALONG",
   "WUJI_JOINT_NAMES",
   "WUJI_OPEN_JOINT_POS",
   "WUJI_PALM_BODY",

@@ -45,7 +45,8 @@ wrist this is the same wrist orientation as the WUJI hand's side grasp."""
 DEX3_PALM_SURFACE = DEX3_PALM_SITE_POS[1]
 """Palm-frame y of the palm face [m]."""
 DEX3_GRASP_ALONG = 0.14
-"""Palm-frame x of the grasped bottle's axis [m]: between the thumb and the two fingers (DEX3_POWER_GRASP)."""
+"""How far along the fingers (palm-frame x) the side-grasped bottle's axis lies [m]: between the thumb
+and the two fingers (DEX3_POWER_GRASP)."""
 
 DEX3_OPEN_JOINT_POS = {"right_hand_.*_joint": 0.0}
 """Every joint at zero: fingers straight, thumb in the palm plane."""

@@ -66,6 +66,8 @@ WUJI_SIDE_GRASP_QUAT = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
 thumb up (+y palm = world +z), fingers along world -y."""
 WUJI_PALM_SURFACE = 0.0131
 """Palm-frame x of the palm box face (PALM_BOX centre + half size) [m]."""
+WUJI_GRASP_ALONG = 0.075
+"""How far along the fingers from the palm link's origin the side-grasped bottle's axis lies [m]."""
 WUJI_POWER_GRASP = {
   "right_finger[2-5]_joint1": 1.2, "right_finger[2-5]_joint2": 0.0,
   "right_finger[2-5]_joint3": 1.3, "right_finger[2-5]_joint4": 1.2,

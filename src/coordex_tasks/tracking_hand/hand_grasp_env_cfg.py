@@ -62,8 +62,8 @@ GRASP_LIBRARY = "demos/hand_grasp"
 DEX3_GRASP_LIBRARY = "demos/hand_grasp_dex3"
 """Where `coordex-demos hand_library=demos/hand_grasp_dex3 hand=dex3 objects=true source=demos/walkgrab_dex3`
 writes the Dex3-1's."""
-GRASP_SOURCES = {"wuji": "", "dex3": " source=demos/walkgrab_dex3"}
-"""The demonstrations each hand's grasp library is made from (beyond the default demos/walkgrab)."""
+GRASP_SOURCES = {"wuji": "demos/walkgrab", "dex3": "demos/walkgrab_dex3"}
+"""The demonstrations each hand's grasp library is made from (coordex-demos' default source: demos/walkgrab)."""
 
 
 def hand_grasp_scene(hand_spec: HandSpec = WUJI) -> SceneCfg:
@@ -88,8 +88,9 @@ def _grasp_command(hand_spec: HandSpec, library: str = GRASP_LIBRARY) -> mdp.Mot
   command = hand_motion_command(hand_spec, library)
   command.objects = (GRASP_OBJECT,)
   which = "" if hand_spec is WUJI else f" hand={hand_spec.name}"
-  command.make_hint = (f"coordex-demos hand_library={library}{which} objects=true{GRASP_SOURCES[hand_spec.name]} "
-                       "makes them, with the bottle")
+  source = GRASP_SOURCES[hand_spec.name]
+  source = "" if source == "demos/walkgrab" else f" source={source}"
+  command.make_hint = f"coordex-demos hand_library={library}{which} objects=true{source} makes them, with the bottle"
   return command
 
 

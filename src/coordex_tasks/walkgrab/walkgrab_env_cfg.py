@@ -364,6 +364,13 @@ def dex3_actions() -> WalkGrabActions:
   return actions
 
 
+def dex3_events() -> WalkGrabEvents:
+  """Demonstration starts from the G1 + Dex3-1 recordings (the WUJI ones carry the other hand's joints)."""
+  events = WalkGrabEvents()
+  events.demo_start.clips = "demos/walkgrab_dex3"
+  return events
+
+
 @dataclass
 class WalkGrabDex3Cfg(WalkGrabCfg, task="WalkGrabDex3"):
   """WalkGrab on the G1 + Dex3-1, over the shipped Dex3-1 hand prior (assets/priors/hand_dex3); another
@@ -371,6 +378,7 @@ class WalkGrabDex3Cfg(WalkGrabCfg, task="WalkGrabDex3"):
 
   scene: SceneCfg = field(default_factory=lambda: walkgrab_task_scene(DEX3))
   actions: WalkGrabActions = field(default_factory=dex3_actions)
+  events: WalkGrabEvents = field(default_factory=dex3_events)
   observations: WalkGrabObservations = field(default_factory=dex3_observations)
   rewards: WalkGrabRewards = field(default_factory=dex3_rewards)
   terminations: WalkGrabTerminations = field(
