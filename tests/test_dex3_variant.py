@@ -149,7 +149,7 @@ def test_walkgrab_dex3_reads_the_dex3_hand_in_every_hand_term():
   assert cfg.observations.hand_prior.joint_pos.params["joint_names"] == DEX3.joint_names
   assert cfg.observations.critic.finger_vel.params["joint_names"] == DEX3.joint_names
   assert cfg.observations.hand_object.tip_forces.params["sensors"] == DEX3.tip_sensors
-  assert cfg.actions.hand.prior == "priors/hand_dex3/prior"
+  assert cfg.actions.hand.prior == "priors/hand_dex3_grasp/prior"
   # The WUJI task is untouched by the variant.
   wuji = make_task_cfg("WalkGrab")
   assert wuji.rewards.grasp_force.params["hand"].tip_sensors == WUJI.tip_sensors

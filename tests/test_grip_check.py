@@ -1,7 +1,7 @@
 """tools/grip_check.py: from demonstration starts in the carry, the operator's power-grasp targets keep the
-bottle grasped (WUJI and Dex3-1), the hand prior at zero residual runs, the shipped grasp prior grips within the residual's bound
-where the free-space prior does not, the shipped WalkGrab policy keeps the bottle that the priors alone drop,
-and a bad mode is refused before any env is built."""
+bottle grasped (WUJI and Dex3-1), the hand prior at zero residual runs, the shipped grasp priors (WUJI and
+Dex3-1) grip within the residual's bound where the free-space priors do not, the shipped WalkGrab policy
+keeps the bottle that the priors alone drop, and a bad mode is refused before any env is built."""
 
 from __future__ import annotations
 
@@ -25,8 +25,8 @@ def test_the_power_grasp_holds_from_demonstration_starts(task):
   assert zero.startswith("zero: ") and "still running" in zero
 
 
-def _greedy(prior: str) -> tuple[int, float]:
-  out = subprocess.run([sys.executable, str(TOOL), f"prior={prior}", "worlds=4", "steps=30", "greedy:1"],
+def _greedy(prior: str, task: str = "WalkGrab") -> tuple[int, float]:
+  out = subprocess.run([sys.executable, str(TOOL), f"task={task}", f"prior={prior}", "worlds=4", "steps=30", "greedy:1"],
                        capture_output=True, text=True, timeout=600)
   assert out.returncode == 0, out.stderr
   line = out.stdout.strip().splitlines()[-1]
@@ -41,6 +41,14 @@ def test_the_grasp_prior_grips_within_the_bound_and_the_free_space_prior_does_no
   assert grasped >= 2 and gap > 0.3, (grasped, gap)
   grasped, gap = _greedy("priors/hand_wuji/prior")
   assert grasped == 0 and gap < 0.2, (grasped, gap)
+
+
+def test_the_dex3_grasp_prior_grips_within_the_bound_and_its_free_space_prior_does_not():
+  # Measured: the grasp prior 3 of 4 worlds (gap 0.31 rad), the free-space prior 0 of 4 (gap -0.09 rad).
+  grasped, gap = _greedy("priors/hand_dex3_grasp/prior", "WalkGrabDex3")
+  assert grasped >= 2 and gap > 0.2, (grasped, gap)
+  grasped, gap = _greedy("priors/hand_dex3/prior", "WalkGrabDex3")
+  assert grasped == 0 and gap < 0.1, (grasped, gap)
 
 
 def test_the_shipped_walkgrab_policy_keeps_the_bottle_the_priors_alone_drop():

@@ -20,6 +20,7 @@ from coordex_tasks.tracking_hand.hand_library import PARKED_BELOW, build_hand_li
 
 ASSETS = Path(__file__).resolve().parents[1] / "assets" / "demos"
 DEMO = sorted((ASSETS / "walkgrab").glob("*.npz"))[0]
+DEX3_DEMO = sorted((ASSETS / "walkgrab_dex3").glob("*.npz"))[0]
 
 
 @pytest.fixture(scope="module")
@@ -149,14 +150,15 @@ def test_the_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab(libra
 
 def test_the_dex3_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab_dex3(tmp_path):
   """HandGraspTrackingDex3 from the shipped Dex3-1 teacher, HandGraspPriorDex3 from that run, WalkGrabDex3
-  on its prior: two iterations each, on a Dex3-1 library with the demonstration's bottle."""
+  on its prior: two iterations each, on a Dex3-1 library with the bottle of a G1 + Dex3-1 demonstration."""
   from coordex.assets import resolve_asset_path
   from coordex.train.overrides import apply_overrides
   from coordex.train.runner import train
   from coordex_tasks.robots import DEX3
 
   library = tmp_path / "library"
-  build_hand_library(DEMO, library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), hand=DEX3, objects=True)
+  build_hand_library(DEX3_DEMO, library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), hand=DEX3,
+                     objects=True)
   assert load_clip(library / "hand_000.npz").objects.keys() == {"bottle"}
   tiny = ["scene.num_envs=2", "agent.max_iterations=2", "agent.num_steps_per_env=8", "device=cpu",
           f"commands.motion.motions={library}"]

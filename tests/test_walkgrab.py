@@ -307,9 +307,9 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
                                atol=1e-5)
 
 
-@pytest.mark.parametrize(("task", "hand_teacher", "hand_joints"), [
-  ("WalkGrab", "policies/hand_grasp_tracking_wuji", 20), ("WalkGrabDex3", "policies/hand_tracking_dex3", 7)])
-def test_the_shipped_priors_drive_walkgrab_as_configured(task, hand_teacher, hand_joints):
+@pytest.mark.parametrize(("task", "hand_prior_task", "hand_joints"), [
+  ("WalkGrab", "HandGraspPrior", 20), ("WalkGrabDex3", "HandGraspPriorDex3", 7)])
+def test_the_shipped_priors_drive_walkgrab_as_configured(task, hand_prior_task, hand_joints):
   """The task's defaults load from a fresh checkout: the shipped priors fit its observation groups."""
   env = ManagerBasedRlEnv(apply_overrides(make_task_cfg(task), ["scene.num_envs=2", "device=cpu"]))
   obs, _ = env.reset()
@@ -319,7 +319,7 @@ def test_the_shipped_priors_drive_walkgrab_as_configured(task, hand_teacher, han
   hand_term = env.action_manager.terms["hand"]
   body, hand = env.action_manager.terms["body"].prior.spec, hand_term.prior.spec
   assert body.source["teacher"] == "policies/body_tracking_walkgrab" and len(body.joint_names) == 29
-  assert hand.source["teacher"] == hand_teacher and len(hand.joint_names) == hand_joints
+  assert hand.source["task"] == hand_prior_task and len(hand.joint_names) == hand_joints  # the grasping priors
   dims = env.observation_manager.term_dims["hand_prior"]
   assert list(dims.items()) == [tuple(t) for t in hand.input_layout]
   low, high = env.scene["robot"].joint_limits[hand_term.joint_index].T

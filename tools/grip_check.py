@@ -11,7 +11,7 @@ predicate holds while the body prior runs at zero residual and the hand is drive
 
     python tools/grip_check.py [prior=priors/hand_wuji_grasp/prior] [worlds=16] [steps=60] zero fixed:0.75 greedy:1
     python tools/grip_check.py policy:policies/walkgrab
-    python tools/grip_check.py task=WalkGrabDex3 [prior=priors/hand_dex3/prior] zero greedy:1
+    python tools/grip_check.py task=WalkGrabDex3 [prior=priors/hand_dex3_grasp/prior] zero greedy:1
 
 task= is WalkGrab (G1 + WUJI, the default) or WalkGrabDex3 (G1 + Dex3-1, starting from its own
 demonstrations); prior= defaults to the task's hand prior.

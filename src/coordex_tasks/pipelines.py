@@ -120,10 +120,11 @@ def openfridge_pipeline() -> PipelineCfg:
 
 GRASP_HAND_DEX3 = {
   "hand_library": ("objects=true",),
-  "hand_teacher": ("task=HandGraspTrackingDex3", "init=policies/hand_tracking_dex3"),
-  "hand_prior": ("task=HandGraspPriorDex3",),
+  "hand_teacher": ("task=HandGraspTrackingDex3", "init=policies/hand_tracking_dex3",
+                   "shipped=policies/hand_grasp_tracking_dex3"),
+  "hand_prior": ("task=HandGraspPriorDex3", "shipped=priors/hand_dex3_grasp"),
 }
-"""GRASP_HAND on the Dex3-1 (no grasping Dex3-1 teacher or prior is shipped: a new task drops the stand-in)."""
+"""GRASP_HAND on the Dex3-1."""
 
 
 def walkgrab_dex3_pipeline() -> PipelineCfg:

@@ -75,9 +75,9 @@ class HandGraspPriorCfg(HandGraspTrackingCfg, task="HandGraspPrior"):
 
 @dataclass
 class HandGraspPriorDex3Cfg(HandGraspTrackingDex3Cfg, task="HandGraspPriorDex3"):
-  """HandGraspPrior on the Dex3-1 hand, from a HandGraspTrackingDex3 run (agent.teacher=...; none is
-  shipped yet)."""
+  """HandGraspPrior on the Dex3-1 hand, from the shipped HandGraspTrackingDex3 teacher
+  (assets/policies/hand_grasp_tracking_dex3); any HandGraspTrackingDex3 run can stand in (agent.teacher=...)."""
 
   observations: HandPriorObservations = field(default_factory=HandPriorObservations)
   agent: DistillationRunnerCfg = field(
-    default_factory=lambda: hand_prior_agent("logs/hand_grasp_tracking_dex3", "hand_grasp_prior_dex3"))
+    default_factory=lambda: hand_prior_agent("policies/hand_grasp_tracking_dex3", "hand_grasp_prior_dex3"))

@@ -360,7 +360,7 @@ def dex3_rewards() -> WalkGrabRewards:
 
 def dex3_actions() -> WalkGrabActions:
   actions = WalkGrabActions()
-  actions.hand.prior = "priors/hand_dex3/prior"
+  actions.hand.prior = "priors/hand_dex3_grasp/prior"
   return actions
 
 
@@ -373,8 +373,9 @@ def dex3_events() -> WalkGrabEvents:
 
 @dataclass
 class WalkGrabDex3Cfg(WalkGrabCfg, task="WalkGrabDex3"):
-  """WalkGrab on the G1 + Dex3-1, over the shipped Dex3-1 hand prior (assets/priors/hand_dex3); another
-  HandPriorDex3 run's prior can stand in (`actions.hand.prior=logs/hand_prior_dex3/<run>/prior`)."""
+  """WalkGrab on the G1 + Dex3-1, over the shipped grasping Dex3-1 hand prior (assets/priors/hand_dex3_grasp,
+  which grips within the residual's bound where the free-space priors/hand_dex3 does not: docs/hands.md);
+  another HandPriorDex3 or HandGraspPriorDex3 run's prior can stand in (`actions.hand.prior=<run>/prior`)."""
 
   scene: SceneCfg = field(default_factory=lambda: walkgrab_task_scene(DEX3))
   actions: WalkGrabActions = field(default_factory=dex3_actions)
