@@ -35,7 +35,9 @@ _SHIPPED_HAND = {
 
 
 def _shipped_demos(demo: str) -> str:
-  return "demos/walkgrab_dex3" if demo == "WalkGrabDex3" else f"demos/{demo.lower()}"
+  from coordex.motion.demo_cfg import make_demo_cfg
+
+  return make_demo_cfg(demo).shipped
 
 
 def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: HandSpec = WUJI,

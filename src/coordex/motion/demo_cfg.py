@@ -26,6 +26,8 @@ class DemoCfg(abc.ABC):
   its front right."""
 
   demo_name = ""  # set by registration
+  shipped = ""
+  """The shipped set's folder under assets/: demos/<name, lower case> unless the recipe sets its own."""
 
   def __init_subclass__(cls, demo: str | None = None, **kwargs: Any) -> None:
     super().__init_subclass__(**kwargs)
@@ -34,6 +36,8 @@ class DemoCfg(abc.ABC):
     if demo in _DEMOS and _DEMOS[demo].__qualname__ != cls.__qualname__:
       raise ValueError(f"demonstrations {demo!r} are already registered by {_DEMOS[demo].__qualname__}")
     cls.demo_name = demo
+    if not cls.__dict__.get("shipped"):
+      cls.shipped = f"demos/{demo.lower()}"
     _DEMOS[demo] = cls
 
   @abc.abstractmethod

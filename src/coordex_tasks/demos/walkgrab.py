@@ -334,6 +334,8 @@ class WalkGrabDex3Operator(WalkGrabOperator):
 class WalkGrabDex3DemoCfg(DemoCfg, demo="WalkGrabDex3"):
   """WalkGrab recorded with the G1 + Dex3-1 (the hand-variant's demonstrations)."""
 
+  shipped = "demos/walkgrab_dex3"
+
   def env_cfg(self, num_envs: int):
     scene = walkgrab_scene(g1_dex3_entity(), num_envs)
     return recording_env_cfg(scene, "bottle/body", num_envs, episode_length_s=20.0, hand=DEX3)

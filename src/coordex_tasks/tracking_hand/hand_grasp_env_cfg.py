@@ -46,12 +46,12 @@ from coordex_tasks.tracking_hand.hand_tracking_env_cfg import (
   HandTrackingRewards,
   HandTrackingTerminations,
   finger_action,
-  keypoint_error_termination,
   hand_motion_command,
   hand_tracking_agent,
   hand_tracking_metrics,
   hand_tracking_rewards,
   hand_tracking_scene,
+  hand_tracking_terminations,
 )
 
 T = TypeVar("T")
@@ -62,8 +62,9 @@ GRASP_LIBRARY = "demos/hand_grasp"
 DEX3_GRASP_LIBRARY = "demos/hand_grasp_dex3"
 """Where `coordex-demos hand_library=demos/hand_grasp_dex3 hand=dex3 objects=true source=demos/walkgrab_dex3`
 writes the Dex3-1's."""
-GRASP_SOURCES = {"wuji": "demos/walkgrab", "dex3": "demos/walkgrab_dex3"}
-"""The demonstrations each hand's grasp library is made from (coordex-demos' default source: demos/walkgrab)."""
+GRASP_SOURCES = {"dex3": "demos/walkgrab_dex3"}
+"""The demonstrations a hand's grasp library is made from, where they are not coordex-demos' default
+source (demos/walkgrab, the WUJI robot's)."""
 
 
 def hand_grasp_scene(hand_spec: HandSpec = WUJI) -> SceneCfg:
@@ -88,8 +89,7 @@ def _grasp_command(hand_spec: HandSpec, library: str = GRASP_LIBRARY) -> mdp.Mot
   command = hand_motion_command(hand_spec, library)
   command.objects = (GRASP_OBJECT,)
   which = "" if hand_spec is WUJI else f" hand={hand_spec.name}"
-  source = GRASP_SOURCES[hand_spec.name]
-  source = "" if source == "demos/walkgrab" else f" source={source}"
+  source = f" source={GRASP_SOURCES[hand_spec.name]}" if hand_spec.name in GRASP_SOURCES else ""
   command.make_hint = f"coordex-demos hand_library={library}{which} objects=true{source} makes them, with the bottle"
   return command
 
@@ -161,7 +161,6 @@ class HandGraspTrackingDex3Cfg(HandGraspTrackingCfg, task="HandGraspTrackingDex3
     default_factory=lambda: HandGraspCommands(motion=_grasp_command(DEX3, DEX3_GRASP_LIBRARY)))
   actions: HandGraspActions = field(default_factory=lambda: HandGraspActions(fingers=finger_action(DEX3)))
   rewards: HandGraspRewards = field(default_factory=lambda: hand_grasp_rewards(DEX3))
-  terminations: HandTrackingTerminations = field(
-    default_factory=lambda: HandTrackingTerminations(keypoint_error=keypoint_error_termination(DEX3)))
+  terminations: HandTrackingTerminations = field(default_factory=lambda: hand_tracking_terminations(DEX3))
   metrics: HandGraspMetrics = field(default_factory=lambda: hand_grasp_metrics(DEX3))
   agent: PpoRunnerCfg = field(default_factory=lambda: hand_tracking_agent("hand_grasp_tracking_dex3"))

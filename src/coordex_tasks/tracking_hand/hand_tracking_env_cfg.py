@@ -170,7 +170,7 @@ def hand_tracking_rewards(hand_spec: HandSpec) -> HandTrackingRewards:
   )
 
 
-def keypoint_error_termination(hand_spec: HandSpec) -> TerminationTermCfg:
+def _keypoint_error(hand_spec: HandSpec) -> TerminationTermCfg:
   return TerminationTermCfg(func=hand.KeypointGroupError, params={
     "groups": group_thresholds(hand_spec), "warmup": 20, "tighten_steps": 128000.0})
 
@@ -179,8 +179,13 @@ def keypoint_error_termination(hand_spec: HandSpec) -> TerminationTermCfg:
 class HandTrackingTerminations:
   time_out: TerminationTermCfg = term(TerminationTermCfg, func=mdp.time_out, time_out=True)
   motion_end: TerminationTermCfg = term(TerminationTermCfg, func=mdp.motion_ended, time_out=True)
-  keypoint_error: TerminationTermCfg = field(default_factory=lambda: keypoint_error_termination(WUJI))
+  keypoint_error: TerminationTermCfg = field(default_factory=lambda: _keypoint_error(WUJI))
   unstable: TerminationTermCfg = term(TerminationTermCfg, func=hand.unstable_hand)
+
+
+def hand_tracking_terminations(hand_spec: HandSpec) -> HandTrackingTerminations:
+  """The terminations with `hand_spec`'s keypoint-error thresholds."""
+  return HandTrackingTerminations(keypoint_error=_keypoint_error(hand_spec))
 
 
 @dataclass
@@ -264,7 +269,6 @@ class HandTrackingDex3Cfg(HandTrackingCfg, task="HandTrackingDex3"):
     default_factory=lambda: HandTrackingCommands(motion=hand_motion_command(DEX3, "demos/hand_dex3")))
   actions: HandTrackingActions = field(default_factory=lambda: HandTrackingActions(fingers=finger_action(DEX3)))
   rewards: HandTrackingRewards = field(default_factory=lambda: hand_tracking_rewards(DEX3))
-  terminations: HandTrackingTerminations = field(
-    default_factory=lambda: HandTrackingTerminations(keypoint_error=keypoint_error_termination(DEX3)))
+  terminations: HandTrackingTerminations = field(default_factory=lambda: hand_tracking_terminations(DEX3))
   metrics: HandTrackingMetrics = field(default_factory=lambda: hand_tracking_metrics(DEX3))
   agent: PpoRunnerCfg = field(default_factory=lambda: hand_tracking_agent("hand_tracking_dex3"))
