@@ -145,6 +145,15 @@ def test_the_walkgrab_pipeline_runs_end_to_end_on_the_cpu(tmp_path, capsys):
   walkgrab = json.loads((Path(next(r["artifact"] for r in table if r["stage"] == "walkgrab")) / "task.json").read_text())
   body_prior = next(r["artifact"] for r in table if r["stage"] == "body_prior")
   assert f"actions.body.prior={body_prior}/prior" in walkgrab["overrides"]
+  # The hand stages close on the demonstrations' bottle: a library that keeps it, the grasp teacher from
+  # the shipped free-space teacher's weights, and the grasp prior WalkGrab then runs on.
+  artifacts = {r["stage"]: Path(r["artifact"]) for r in table}
+  assert json.loads((artifacts["hand_library"] / "library.json").read_text())["objects"] == ["bottle"]
+  teacher = json.loads((artifacts["hand_teacher"] / "task.json").read_text())
+  assert teacher["task"] == "HandGraspTracking" and teacher["init"]["checkpoint"].startswith(
+    "assets/policies/hand_tracking_wuji/model_")
+  assert json.loads((artifacts["hand_prior"] / "task.json").read_text())["task"] == "HandGraspPrior"
+  assert f"actions.hand.prior={artifacts['hand_prior']}/prior" in walkgrab["overrides"]
   assert "eval" in capsys.readouterr().out
   with pytest.raises(SystemExit, match="preset='huge'"):
     pipeline_cli.main(["task=WalkGrab", "preset=huge", f"root={root}"])
@@ -187,7 +196,9 @@ def test_the_walkgrab_dex3_pipeline_trains_the_dex3_hand_stages_and_its_policy_e
   assert table["demos"]["artifact"].endswith("demos/walkgrab")
   assert table["hand_demos"]["artifact"].endswith("demos/walkgrab_dex3")
   library = json.loads((Path(table["hand_library"]["artifact"]) / "library.json").read_text())
-  assert library["hand"] == "dex3"
+  assert library["hand"] == "dex3" and library["objects"] == ["bottle"]
+  teacher = json.loads((Path(table["hand_teacher"]["artifact"]) / "task.json").read_text())
+  assert teacher["task"] == "HandGraspTrackingDex3"
   # The hand library comes from the G1 + Dex3-1 recordings, not retargeted from the WUJI ones.
   first = load_clip(Path(table["hand_library"]["artifact"]) / "hand_000.npz", fps=60)
   assert first.meta["source"].startswith("walkgrabdex3_") and "fingers_retargeted_from" not in first.meta
@@ -225,27 +236,9 @@ def test_the_hand_library_takes_recorded_or_commanded_fingers_and_refuses_others
     apply_stage_settings(walkgrab_pipeline(), ["hand_library.fingers=measured"])
 
 
-def test_the_grasp_hand_preset_trains_the_hand_stages_that_close_on_the_bottle(tmp_path):
+def test_the_shipped_grasp_teacher_and_prior_stand_in_for_the_hand_stages(tmp_path):
   root = tmp_path / "walkgrab"
-  pipeline_cli.main(["task=WalkGrab", "preset=tiny,grasp_hand", f"root={root}", "device=cpu",
-                     "shipped=leg_controller,demos,body_teacher,body_prior"])
-  table = {r["stage"]: r for r in json.loads((root / "stages.json").read_text())}
-  assert all(r["state"] in ("done", "shipped") for r in table.values())
-  assert table["hand_teacher"]["state"] == table["hand_prior"]["state"] == table["walkgrab"]["state"] == "done"
-  library = json.loads((Path(table["hand_library"]["artifact"]) / "library.json").read_text())
-  assert library["objects"] == ["bottle"]
-  teacher = json.loads((Path(table["hand_teacher"]["artifact"]) / "task.json").read_text())
-  assert teacher["task"] == "HandGraspTracking" and teacher["init"]["checkpoint"].startswith(
-    "assets/policies/hand_tracking_wuji/model_")
-  prior = json.loads((Path(table["hand_prior"]["artifact"]) / "task.json").read_text())
-  assert prior["task"] == "HandGraspPrior"
-  walkgrab = json.loads((Path(table["walkgrab"]["artifact"]) / "task.json").read_text())
-  assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in walkgrab["overrides"]
-
-
-def test_with_the_grasp_hand_preset_the_shipped_grasp_teacher_and_prior_stand_in(tmp_path):
-  root = tmp_path / "walkgrab"
-  pipeline_cli.main(["task=WalkGrab", "preset=tiny,grasp_hand", f"root={root}", "device=cpu", "shipped=all"])
+  pipeline_cli.main(["task=WalkGrab", "preset=tiny", f"root={root}", "device=cpu", "shipped=all"])
   table = {r["stage"]: r for r in json.loads((root / "stages.json").read_text())}
   assert table["hand_teacher"]["state"] == table["hand_prior"]["state"] == "shipped"
   assert table["hand_teacher"]["artifact"].endswith("assets/policies/hand_grasp_tracking_wuji")
@@ -255,19 +248,38 @@ def test_with_the_grasp_hand_preset_the_shipped_grasp_teacher_and_prior_stand_in
   assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in walkgrab["overrides"]
 
 
+@pytest.mark.parametrize("task, teacher, prior", [
+  ("WalkGrab", ("HandTracking", "policies/hand_tracking_wuji"), ("HandPrior", "priors/hand_wuji")),
+  ("WalkGrabDex3", ("HandTrackingDex3", "policies/hand_tracking_dex3"), ("HandPriorDex3", "priors/hand_dex3"))])
+def test_the_free_hand_preset_puts_the_free_space_hand_stages_back(task, teacher, prior):
+  from coordex.train.pipeline import make_pipeline
+
+  grasp = make_pipeline(task)
+  assert grasp.stage("hand_library").objects is True and grasp.stage("hand_teacher").task.startswith("HandGrasp")
+  assert grasp.stage("hand_teacher").init == teacher[1]  # the grasp teacher starts from the free-space one
+  free = make_pipeline(task)
+  apply_stage_settings(free, [f"{stage}.{item}" for stage, items in free.presets["free_hand"].items() for item in items])
+  assert free.stage("hand_library").objects is False and free.stage("hand_teacher").init is None
+  assert (free.stage("hand_teacher").task, free.stage("hand_teacher").shipped) == teacher
+  assert (free.stage("hand_prior").task, free.stage("hand_prior").shipped) == prior
+  # The other stages are untouched.
+  assert [s.name for s in free.stages] == [s.name for s in grasp.stages]
+  assert free.stage("body_teacher") == grasp.stage("body_teacher")
+
+
 def test_stage_tasks_and_switches_are_checked(tmp_path):
   from coordex_tasks.pipelines import walkgrab_pipeline
 
-  cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_library.objects=true", "hand_teacher.task=HandGraspTracking"])
-  assert cfg.stage("hand_library").objects is True and cfg.stage("hand_teacher").task == "HandGraspTracking"
-  # The free-space teacher stood in for HandTracking, not for the task the stage now trains; shipped= sets one.
+  cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_library.objects=false", "hand_teacher.task=HandTracking"])
+  assert cfg.stage("hand_library").objects is False and cfg.stage("hand_teacher").task == "HandTracking"
+  # The grasp teacher stood in for HandGraspTracking, not for the task the stage now trains; shipped= sets one.
   assert cfg.stage("hand_teacher").shipped is None and cfg.stage("body_teacher").shipped is not None
-  cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_teacher.task=HandTracking", "hand_prior.shipped=none",
+  cfg = apply_stage_settings(walkgrab_pipeline(), ["hand_teacher.task=HandGraspTracking", "hand_prior.shipped=none",
                                                    "body_prior.shipped=priors/body_walkgrab"])
-  assert cfg.stage("hand_teacher").shipped == "policies/hand_tracking_wuji" and cfg.stage("hand_prior").shipped is None
-  assert cfg.stage("body_prior").shipped == "priors/body_walkgrab"
+  assert cfg.stage("hand_teacher").shipped == "policies/hand_grasp_tracking_wuji"
+  assert cfg.stage("hand_prior").shipped is None and cfg.stage("body_prior").shipped == "priors/body_walkgrab"
   with pytest.raises(PipelineError, match=r"have no shipped artifact"):
-    _pipeline(apply_stage_settings(walkgrab_pipeline(), ["hand_prior.task=HandGraspPrior"]), tmp_path,
+    _pipeline(apply_stage_settings(walkgrab_pipeline(), ["hand_prior.task=HandPrior"]), tmp_path,
               shipped=("hand_prior",))
   with pytest.raises(PipelineError, match=r"hand_teacher.shipped takes a shipped run"):
     apply_stage_settings(walkgrab_pipeline(), ["hand_teacher.shipped="])

@@ -1,10 +1,13 @@
 """The CoorDex pipeline of each task, stage by stage (coordex-pipeline task=NAME).
 
 WalkGrab: the leg controller walks the scripted operator's demonstrations; the body teacher tracks
-them and the hand teacher tracks the hand library made from them; both are distilled into priors;
-WalkGrab trains on the frozen priors and is evaluated as in the paper. OpenFridge and WalkPickTurn run
-the same chain on their own demonstrations (the paper's task-specific body priors; no teacher or prior
-of theirs is shipped, so those two stages always train). The shipped leg controller
+them and the hand teacher tracks the hand library made from them, closing on the demonstrations'
+bottle (HandGraspTracking, from the shipped free-space teacher's weights; preset `free_hand`: the
+free-space HandTracking); both are distilled into priors; WalkGrab trains on the frozen priors and is
+evaluated as in the paper. OpenFridge and WalkPickTurn run the same chain on their own demonstrations
+(the paper's task-specific body priors; no body teacher or prior of theirs is shipped, so those two
+stages always train), with the free-space hand stages: the fridge's handle is jointed, which a grasp
+library cannot keep, and a cube library has not been tried. The shipped leg controller
 and demonstrations stand in for stage 1 by default (`shipped=`), and the shipped teachers and priors
 can stand in for theirs. WalkGrabDex3 runs WalkGrab's chain with the Dex3-1 hand stages (its hand library
 from the demonstrations recorded with the G1 + Dex3-1, `hand_demos`; its own hand teacher and prior) and
@@ -28,9 +31,14 @@ def _tiny(*names: str) -> dict[str, tuple[str, ...]]:
 
 
 _HAND_TASKS = {"wuji": ("HandTracking", "HandPrior"), "dex3": ("HandTrackingDex3", "HandPriorDex3")}
+_GRASP_TASKS = {"wuji": ("HandGraspTracking", "HandGraspPrior"), "dex3": ("HandGraspTrackingDex3", "HandGraspPriorDex3")}
 _SHIPPED_HAND = {
   "wuji": ("policies/hand_tracking_wuji", "priors/hand_wuji"),
   "dex3": ("policies/hand_tracking_dex3", "priors/hand_dex3"),
+}
+_SHIPPED_GRASP = {
+  "wuji": ("policies/hand_grasp_tracking_wuji", "priors/hand_wuji_grasp"),
+  "dex3": ("policies/hand_grasp_tracking_dex3", "priors/hand_dex3_grasp"),
 }
 
 
@@ -41,29 +49,31 @@ def _shipped_demos(demo: str) -> str:
 
 
 def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: HandSpec = WUJI,
-                  attempts: int = 50, hand_demo: str | None = None) -> tuple:
+                  attempts: int = 50, hand_demo: str | None = None, grasp: bool = False) -> tuple:
   """Stage 1 to 4: leg controller, demonstrations, hand library, both teachers, both priors. `demo` names
   the demonstrations the body teacher and prior learn from (`attempts` of its operator when they are
   recorded); `body` the shipped body teacher and prior made from them (policies/body_tracking_<body>,
   priors/body_<body>), None where none is shipped: that body teacher then starts from the shipped
   WalkGrab teacher, which walks and already follows most of the other tasks' clips; `hand` the hand of
   the hand stages; `hand_demo` the demonstrations of the robot carrying that hand, recorded by stage
-  `hand_demos` for the hand library (None: the hand library comes from `demo`'s)."""
-  teacher_task, prior_task = _HAND_TASKS[hand.name]
-  shipped_teacher, shipped_prior = _SHIPPED_HAND.get(hand.name, (None, None))
+  `hand_demos` for the hand library (None: the hand library comes from `demo`'s); `grasp` the hand stages
+  that close on the demonstrations' objects (HandGraspTracking, from the shipped free-space teacher's
+  weights, then HandGraspPrior) instead of the free-space ones."""
+  teacher_task, prior_task = (_GRASP_TASKS if grasp else _HAND_TASKS)[hand.name]
+  shipped_teacher, shipped_prior = (_SHIPPED_GRASP if grasp else _SHIPPED_HAND).get(hand.name, (None, None))
   return (
     TrainStage("leg_controller", task="G1WujiVelocity", init="policies/g1_velocity",
                shipped="policies/g1_wuji_velocity"),
     DemosStage("demos", demo=demo, num=attempts, seed=0, leg_policy="{leg_controller}", shipped=_shipped_demos(demo)),
     *([DemosStage("hand_demos", demo=hand_demo, num=attempts, seed=0, leg_policy="{leg_controller}",
                   shipped=_shipped_demos(hand_demo))] if hand_demo else []),
-    HandLibraryStage("hand_library", source="{hand_demos}" if hand_demo else "{demos}",
+    HandLibraryStage("hand_library", source="{hand_demos}" if hand_demo else "{demos}", objects=grasp,
                      build=partial(build_hand_library, hand=hand)),
     TrainStage("body_teacher", task="BodyTracking", overrides=("commands.motion.motions={demos}",),
                shipped=body and f"policies/body_tracking_{body}",
                init=None if body else "policies/body_tracking_walkgrab"),
     TrainStage("hand_teacher", task=teacher_task, overrides=("commands.motion.motions={hand_library}",),
-               shipped=shipped_teacher),
+               shipped=shipped_teacher, init=_SHIPPED_HAND[hand.name][0] if grasp else None),
     TrainStage("body_prior", task="BodyPrior",
                overrides=("commands.motion.motions={demos}", "agent.teacher={body_teacher}"),
                shipped=body and f"priors/body_{body}"),
@@ -74,18 +84,21 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
 
 
 def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | None = "walkgrab",
-                   hand: HandSpec = WUJI, attempts: int = 50, hand_demo: str | None = None) -> PipelineCfg:
-  """The prior stages (`_prior_stages(demo, body, hand, attempts, hand_demo)`), then `task` on the frozen
-  priors (stage `stage`) and its 50,000-episode evaluation."""
+                   hand: HandSpec = WUJI, attempts: int = 50, hand_demo: str | None = None,
+                   grasp: bool = False) -> PipelineCfg:
+  """The prior stages (`_prior_stages(demo, body, hand, attempts, hand_demo, grasp)`), then `task` on the
+  frozen priors (stage `stage`) and its 50,000-episode evaluation. With `grasp`, preset `free_hand` puts
+  the free-space hand stages back."""
+  presets = {"free_hand": _free_hand(hand)} if grasp else {}
   return PipelineCfg(
     stages=(
-      *_prior_stages(demo, body, hand, attempts, hand_demo),
+      *_prior_stages(demo, body, hand, attempts, hand_demo, grasp),
       TrainStage(stage, task=task,
                  overrides=("actions.body.prior={body_prior}/prior", "actions.hand.prior={hand_prior}/prior")),
       EvalStage("eval", checkpoint=f"{{{stage}}}", episodes=50000, overrides=("scene.num_envs=10000",)),
     ),
     default_shipped=("leg_controller", "demos", *(("hand_demos",) if hand_demo else ())),
-    presets={"tiny": {
+    presets={**presets, "tiny": {
       **_tiny("leg_controller", "body_teacher", "hand_teacher", "body_prior", "hand_prior", stage),
       "demos": ("num=1", "num_worlds=1"),
       # attempt 0 of seed 1 succeeds alone (tests/test_demos.py); seed 0's does not
@@ -96,19 +109,22 @@ def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | No
   )
 
 
-GRASP_HAND = {
-  "hand_library": ("objects=true",),
-  "hand_teacher": ("task=HandGraspTracking", "init=policies/hand_tracking_wuji",
-                   "shipped=policies/hand_grasp_tracking_wuji"),
-  "hand_prior": ("task=HandGraspPrior", "shipped=priors/hand_wuji_grasp"),
-}
-"""The hand stages that close on the demonstrations' bottle (coordex_tasks.tracking_hand.hand_grasp_env_cfg)."""
+def _free_hand(hand: HandSpec) -> dict[str, tuple[str, ...]]:
+  """The free-space hand stages: the hand library without its objects, `HandTracking` from scratch and
+  `HandPrior` (for the Dex3-1 their Dex3 tasks), with their shipped stand-ins."""
+  (teacher_task, prior_task), (teacher, prior) = _HAND_TASKS[hand.name], _SHIPPED_HAND[hand.name]
+  return {
+    "hand_library": ("objects=false",),
+    "hand_teacher": (f"task={teacher_task}", "init=none", f"shipped={teacher}"),
+    "hand_prior": (f"task={prior_task}", f"shipped={prior}"),
+  }
 
 
 def walkgrab_pipeline() -> PipelineCfg:
-  cfg = _task_pipeline("WalkGrab", "walkgrab")
-  cfg.presets["grasp_hand"] = GRASP_HAND
-  return cfg
+  """WalkGrab's hand stages close on the bottle by default: within the residual's bound only a prior
+  distilled from that teacher grips (docs/walkgrab.md), and WalkGrab's own default hand prior is the
+  shipped one of them (priors/hand_wuji_grasp)."""
+  return _task_pipeline("WalkGrab", "walkgrab", grasp=True)
 
 
 def walkpickturn_pipeline() -> PipelineCfg:
@@ -120,19 +136,9 @@ def openfridge_pipeline() -> PipelineCfg:
   return _task_pipeline("OpenFridge", "openfridge", demo="OpenFridge", body=None)
 
 
-GRASP_HAND_DEX3 = {
-  "hand_library": ("objects=true",),
-  "hand_teacher": ("task=HandGraspTrackingDex3", "init=policies/hand_tracking_dex3",
-                   "shipped=policies/hand_grasp_tracking_dex3"),
-  "hand_prior": ("task=HandGraspPriorDex3", "shipped=priors/hand_dex3_grasp"),
-}
-"""GRASP_HAND on the Dex3-1."""
-
-
 def walkgrab_dex3_pipeline() -> PipelineCfg:
-  cfg = _task_pipeline("WalkGrabDex3", "walkgrab_dex3", hand=DEX3, hand_demo="WalkGrabDex3")
-  cfg.presets["grasp_hand"] = GRASP_HAND_DEX3
-  return cfg
+  """WalkGrab's chain with the Dex3-1 hand stages, which close on the bottle as WalkGrab's do."""
+  return _task_pipeline("WalkGrabDex3", "walkgrab_dex3", hand=DEX3, hand_demo="WalkGrabDex3", grasp=True)
 
 
 register_pipeline("WalkGrab", walkgrab_pipeline)

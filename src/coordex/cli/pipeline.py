@@ -8,8 +8,9 @@ is skipped, an unfinished training stage resumes from its checkpoint, and max_mi
 invocation: run the same line again to continue. shipped= names the stages whose artifact under
 assets/ stands in (default: the task's stage-1 data; `all`: every stage that has one). Prints the
 stage table and writes it to root/stages.json. preset=tiny runs every stage with a few worlds and
-iterations (minutes on a CPU); presets combine (preset=tiny,grasp_hand). WalkGrab's grasp_hand preset
-makes the hand stages HandGraspTracking and HandGraspPrior, on a library that keeps the bottle.
+iterations (minutes on a CPU); presets combine (preset=tiny,free_hand). WalkGrab's hand stages are
+HandGraspTracking and HandGraspPrior, on a library that keeps the bottle; its free_hand preset makes
+them the free-space HandTracking and HandPrior.
 Stage settings: body_teacher.scene.num_envs=8, demos.num=10, hand_teacher.task=..., ...
 """
 
