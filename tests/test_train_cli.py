@@ -173,6 +173,11 @@ def test_a_run_started_with_init_begins_at_a_small_learning_rate(tmp_path: Path,
     return float((after - start).abs().max())
 
   small = first_update_moves("b")
+  # Resuming that run rewrites its run files and keeps on record the weights it started from.
+  started = json.loads((_run_dir(tmp_path / "b") / "task.json").read_text())["init"]
+  assert started["checkpoint"] == str(source / "model_2.pt") and started["task"] == "Cartpole"
+  train_cli.main([f"resume={_run_dir(tmp_path / 'b')}", "agent.max_iterations=2", "onnx=false"])
+  assert json.loads((_run_dir(tmp_path / "b") / "task.json").read_text())["init"] == started
   assert "the adaptive learning rate at 1e-05 (agent.init_learning_rate)" in capsys.readouterr().out
   full = first_update_moves("c", "agent.init_learning_rate=None")
   # The schedule raises the rate within the update as far as the KL allows; the first steps, where a

@@ -272,16 +272,18 @@ def train(
   checkpoint = None
   # init='s sizes are checked before any file is written
   init_from = _checked_init(init, obs_dims, vec_env.num_actions) if init is not None else None
+  started_from = None if init_from is None else {"checkpoint": str(init_from[0]), "task": init_from[1]["task"]}
   if resume is not None:
     checkpoint = latest_checkpoint(resume)
-    check_compatible(read_run_info(checkpoint), obs_dims, vec_env.num_actions, cfg.task_name)
+    run_info = read_run_info(checkpoint)
+    check_compatible(run_info, obs_dims, vec_env.num_actions, cfg.task_name)
     run_dir = checkpoint.parent
+    started_from = run_info.get("init")  # a resumed run keeps the weights it was started from on record
   else:
     run_dir = make_run_dir(cfg, log_root)
   ranks = rank_info()
   with _removed_if_setup_fails(run_dir if checkpoint is None and ranks.is_main else None):
     if ranks.is_main:  # under torchrun only rank 0 writes; the others train silently
-      started_from = None if init_from is None else {"checkpoint": str(init_from[0]), "task": init_from[1]["task"]}
       write_run_files(run_dir, cfg.task_name, overrides, cfg, obs_dims, vec_env.num_actions, init=started_from)
     log_dir = str(run_dir) if ranks.is_main else None
     max_seconds = 60.0 * max_minutes if max_minutes is not None else None
