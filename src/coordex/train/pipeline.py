@@ -141,7 +141,7 @@ def apply_stage_settings(cfg: PipelineCfg, settings: list[str]) -> PipelineCfg:
   """`<stage>.<key>=<value>`: a field of a demo or hand-library stage (num, seed, ...), or a key=value
   of a training or evaluation stage's task (appended to its overrides; `episodes` for evaluation, `init`
   for training: the weights a new run starts from, `none` for none; `task` for training: the registered
-  task the stage trains, e.g. hand_teacher.task=HandGraspTracking, which drops a shipped stand-in of
+  task the stage trains, e.g. hand_teacher.task=HandTracking, which drops a shipped stand-in of
   another task; `shipped` for training: the run under assets/ that `shipped=` puts in its place)."""
   stages = {s.name: s for s in cfg.stages}
   for item in settings:
