@@ -30,16 +30,16 @@ def _tiny(*names: str) -> dict[str, tuple[str, ...]]:
   return {name: _TINY for name in names}
 
 
-_HAND_TASKS = {"wuji": ("HandTracking", "HandPrior"), "dex3": ("HandTrackingDex3", "HandPriorDex3")}
-_GRASP_TASKS = {"wuji": ("HandGraspTracking", "HandGraspPrior"), "dex3": ("HandGraspTrackingDex3", "HandGraspPriorDex3")}
-_SHIPPED_HAND = {
-  "wuji": ("policies/hand_tracking_wuji", "priors/hand_wuji"),
-  "dex3": ("policies/hand_tracking_dex3", "priors/hand_dex3"),
+_HAND_STAGES = {
+  # (hand, grasp): teacher task, prior task, their shipped stand-ins
+  ("wuji", False): ("HandTracking", "HandPrior", "policies/hand_tracking_wuji", "priors/hand_wuji"),
+  ("dex3", False): ("HandTrackingDex3", "HandPriorDex3", "policies/hand_tracking_dex3", "priors/hand_dex3"),
+  ("wuji", True): ("HandGraspTracking", "HandGraspPrior", "policies/hand_grasp_tracking_wuji",
+                   "priors/hand_wuji_grasp"),
+  ("dex3", True): ("HandGraspTrackingDex3", "HandGraspPriorDex3", "policies/hand_grasp_tracking_dex3",
+                   "priors/hand_dex3_grasp"),
 }
-_SHIPPED_GRASP = {
-  "wuji": ("policies/hand_grasp_tracking_wuji", "priors/hand_wuji_grasp"),
-  "dex3": ("policies/hand_grasp_tracking_dex3", "priors/hand_dex3_grasp"),
-}
+"""The hand stages of each hand, free-space or closing on the demonstrations' objects (grasp)."""
 
 
 def _shipped_demos(demo: str) -> str:
@@ -59,8 +59,7 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
   `hand_demos` for the hand library (None: the hand library comes from `demo`'s); `grasp` the hand stages
   that close on the demonstrations' objects (HandGraspTracking, from the shipped free-space teacher's
   weights, then HandGraspPrior) instead of the free-space ones."""
-  teacher_task, prior_task = (_GRASP_TASKS if grasp else _HAND_TASKS)[hand.name]
-  shipped_teacher, shipped_prior = (_SHIPPED_GRASP if grasp else _SHIPPED_HAND).get(hand.name, (None, None))
+  teacher_task, prior_task, shipped_teacher, shipped_prior = _HAND_STAGES[hand.name, grasp]
   return (
     TrainStage("leg_controller", task="G1WujiVelocity", init="policies/g1_velocity",
                shipped="policies/g1_wuji_velocity"),
@@ -73,7 +72,7 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
                shipped=body and f"policies/body_tracking_{body}",
                init=None if body else "policies/body_tracking_walkgrab"),
     TrainStage("hand_teacher", task=teacher_task, overrides=("commands.motion.motions={hand_library}",),
-               shipped=shipped_teacher, init=_SHIPPED_HAND[hand.name][0] if grasp else None),
+               shipped=shipped_teacher, init=_HAND_STAGES[hand.name, False][2] if grasp else None),
     TrainStage("body_prior", task="BodyPrior",
                overrides=("commands.motion.motions={demos}", "agent.teacher={body_teacher}"),
                shipped=body and f"priors/body_{body}"),
@@ -112,7 +111,7 @@ def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | No
 def _free_hand(hand: HandSpec) -> dict[str, tuple[str, ...]]:
   """The free-space hand stages: the hand library without its objects, `HandTracking` from scratch and
   `HandPrior` (for the Dex3-1 their Dex3 tasks), with their shipped stand-ins."""
-  (teacher_task, prior_task), (teacher, prior) = _HAND_TASKS[hand.name], _SHIPPED_HAND[hand.name]
+  teacher_task, prior_task, teacher, prior = _HAND_STAGES[hand.name, False]
   return {
     "hand_library": ("objects=false",),
     "hand_teacher": (f"task={teacher_task}", "init=none", f"shipped={teacher}"),
