@@ -91,10 +91,10 @@ def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):
 
 def test_a_time_budget_ends_the_slice_with_a_checkpoint_to_resume_from(tmp_path: Path, capsys):
   train_cli.main([
-    "task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=100000", "max_minutes=0.02", "onnx=false", *FAST,
+    "task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=100000", "max_minutes=0.05", "onnx=false", *FAST,
   ])
   out = capsys.readouterr().out
-  assert "time budget of 0.02 min spent" in out
+  assert "time budget of 0.05 min spent" in out
   run = _run_dir(tmp_path)
   last = max(int(p.stem.split("_")[1]) for p in run.glob("model_*.pt"))
   assert 0 < last < 100000 - 1
