@@ -101,7 +101,10 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   for name in ("hold_bottle", "bottle_lift", "fingertip_contact", "grasp_force", "success"):
     assert float(rewards[name][0]) == 0.0 and float(rewards[name][1]) > 0.0, name
   assert float(rewards["hand_bottle_distance"][1]) > 10 * float(rewards["hand_bottle_distance"][0])
-  assert float(rewards["finger_opposition"][1]) > 0.0  # thumb and fingers on opposite sides of the bottle
+  # The power grasp wraps the fingers round towards the thumb: their pointing directions oppose it by more
+  # than 90 degrees (the fingertip positions, seen from the bottle's axis, lie within about 30 degrees).
+  assert float(rewards["finger_opposition"][1]) > 0.5 * 40.0 * env.step_dt
+  assert float(rewards["finger_opposition"][0]) == 0.0  # the hand is far from the bottle
   assert float(rewards["forward_target"][1]) > float(rewards["forward_target"][0])
   assert float(rewards["table_contact"].abs().sum()) == 0.0
   env.metrics_manager.compute()

@@ -130,14 +130,18 @@ def hand_object_proximity(env: Any, hand: HandObjectCfg, sharpness: float = 10.0
 
 
 def finger_opposition(env: Any, hand: HandObjectCfg) -> torch.Tensor:
-  """theta / pi, theta the angle at the object's vertical axis between the thumb tip and the mean of the
-  other fingertips (pi: thumb and fingers on opposite sides), counted while the fingertips are within
-  the grasp distance of the object (elsewhere the angle says nothing about a grasp)."""
-  sites = env.scene[hand.entity].site_index
-  axis = object_pos(env, hand)[:, :2]
-  thumb = env.sim.site_xpos[:, sites(hand.tip_sites[:1])][:, 0, :2] - axis
-  others = env.sim.site_xpos[:, sites(hand.tip_sites[1:])][..., :2].mean(dim=1) - axis
-  cos = (thumb * others).sum(dim=1) / (torch.linalg.norm(thumb, dim=1) * torch.linalg.norm(others, dim=1) + 1e-6)
+  """theta / pi, theta the angle between the thumb's pointing direction and the other fingers' mean one
+  (tab:rew-walkgrab's "grasp by finger dir"; pi: thumb and fingers point at each other), counted while the
+  fingertips are within the grasp distance of the object (elsewhere the angle says nothing about a grasp).
+
+  A finger points from the origin of the body that holds its tip site (the distal link's joint) to the
+  tip, so a wrap grasp, whose fingertips curl round towards the thumb, scores as opposed."""
+  ent = env.scene[hand.entity]
+  tips = env.sim.site_xpos[:, ent.site_index(hand.tip_sites)]
+  direction = tips - env.sim.xpos[:, ent.site_body_index(hand.tip_sites)]
+  direction = direction / (torch.linalg.norm(direction, dim=-1, keepdim=True) + 1e-9)
+  thumb, others = direction[:, 0], direction[:, 1:].mean(dim=1)
+  cos = (thumb * others).sum(dim=1) / (torch.linalg.norm(others, dim=1) + 1e-9)
   theta = torch.acos(cos.clamp(-1.0, 1.0))
   return theta / math.pi * (tip_distance(env, hand) < hand.grasp_distance).float()
 

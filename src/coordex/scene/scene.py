@@ -78,6 +78,7 @@ class Entity:
     as_index = lambda values: torch.tensor(values, dtype=torch.long, device=device)  # noqa: E731
     self.body_ids = as_index(body_ids)
     self.site_ids = as_index(site_ids)
+    self.site_body_ids = as_index([int(mjm.site_bodyid[i]) for i in site_ids])
     self.geom_ids = as_index(geom_ids)
     self.joint_ids = as_index([j for j, _ in joints])
     self.joint_qpos_adr = as_index([int(mjm.jnt_qposadr[j]) for j, _ in joints])
@@ -138,6 +139,10 @@ class Entity:
   def site_index(self, patterns: str | tuple[str, ...]) -> torch.Tensor:
     """Model site ids of the matching sites as a cached device tensor (no host copy per call)."""
     return self._model_ids("site", patterns, self.site_ids, self.find_sites)
+
+  def site_body_index(self, patterns: str | tuple[str, ...]) -> torch.Tensor:
+    """Model body ids of the bodies that hold the matching sites, in the sites' order (cached)."""
+    return self._model_ids("site body", patterns, self.site_body_ids, self.find_sites)
 
   def joint_actuators(self, joints: list[int], purpose: str = "") -> torch.Tensor:
     """Model actuator ids driving the joints `joints` (positions among joint_names), in that order.
