@@ -15,6 +15,7 @@ import torch
 
 from coordex.envs import ManagerBasedRlEnv, make_task_cfg
 from coordex.managers.profile import plot_profile
+from coordex.mdp import hand_object as ho
 from coordex.motion.clip import load_clip
 from coordex.train.evaluate import evaluate
 from coordex.train.overrides import apply_overrides
@@ -101,6 +102,10 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   for name in ("hold_bottle", "bottle_lift", "fingertip_contact", "grasp_force", "success"):
     assert float(rewards[name][0]) == 0.0 and float(rewards[name][1]) > 0.0, name
   assert float(rewards["hand_bottle_distance"][1]) > 10 * float(rewards["hand_bottle_distance"][0])
+  d = torch.linalg.norm(ho.hand_points(env, HAND) - ho.object_pos(env, HAND)[:, None], dim=-1).mean(dim=1)
+  expected = 50.0 * env.step_dt * 0.5 * (torch.exp(-8.5 * d) + torch.exp(-2.0 * d))  # both halves: near and far
+  torch.testing.assert_close(rewards["hand_bottle_distance"], expected)
+  distance_paid = rewards["hand_bottle_distance"].clone()
   # The power grasp wraps the fingers round towards the thumb: their pointing directions oppose it by more
   # than 90 degrees (the fingertip positions, seen from the bottle's axis, lie within about 30 degrees).
   assert float(rewards["finger_opposition"][1]) > 0.5 * 40.0 * env.step_dt
@@ -121,7 +126,7 @@ def test_a_recorded_grasp_succeeds_and_scores_the_grasp_terms_the_start_does_not
   ended, rewards = _score(env)
   assert float(rewards["success"][1]) == 0.0 and lifted > 0.0
   assert float(rewards["bottle_lift"][1]) == 0.0 and float(rewards["hold_bottle"][1]) == 0.0
-  assert float(rewards["hand_bottle_distance"][1]) < 0.5 * 50.0 * env.step_dt  # the grasp half is gone
+  torch.testing.assert_close(rewards["hand_bottle_distance"], distance_paid)  # distance alone, grasped or not
 
 
 def test_demonstration_starts_write_recorded_frames_of_their_window_and_evaluation_turns_them_off(tiny_priors):

@@ -115,18 +115,24 @@ def _forces(env: Any, hand: HandObjectCfg) -> torch.Tensor:
 # -- rewards ------------------------------------------------------------------------------------------------
 
 
-def hand_object_distance(env: Any, hand: HandObjectCfg, sharpness: float = 8.5) -> torch.Tensor:
-  """1/2 [exp(-sharpness * mean distance of palm and fingertips to the object) + 1[grasped]].
+def hand_object_distance(env: Any, hand: HandObjectCfg, sharpness: float = 8.5,
+                         far_sharpness: float = 2.0) -> torch.Tensor:
+  """1/2 [exp(-sharpness d) + exp(-far_sharpness d)], d the mean distance of palm and fingertips to the object.
 
-  The paper's printed formula is cut after its first half; the second half chosen here holds the term
-  at its maximum once the object is grasped, so that closing the fingers never costs approach reward."""
-  return 0.5 * (hand_object_proximity(env, hand, sharpness) + grasped(env, hand).float())
+  The paper's printed formula is cut after its first half, exp(-8.5 d), which is flat beyond arm's length
+  (0.02 at 0.45 m). The second half chosen here is a wide kernel of the same distance (0.41 at 0.45 m), so
+  that bringing the hand towards the object pays from where a walking robot first can reach for it."""
+  d = _hand_object_mean_distance(env, hand)
+  return 0.5 * (torch.exp(-sharpness * d) + torch.exp(-far_sharpness * d))
 
 
 def hand_object_proximity(env: Any, hand: HandObjectCfg, sharpness: float = 10.0) -> torch.Tensor:
   """exp(-sharpness * mean distance of palm and fingertips to the object)."""
-  d = torch.linalg.norm(hand_points(env, hand) - object_pos(env, hand)[:, None], dim=-1).mean(dim=1)
-  return torch.exp(-sharpness * d)
+  return torch.exp(-sharpness * _hand_object_mean_distance(env, hand))
+
+
+def _hand_object_mean_distance(env: Any, hand: HandObjectCfg) -> torch.Tensor:
+  return torch.linalg.norm(hand_points(env, hand) - object_pos(env, hand)[:, None], dim=-1).mean(dim=1)
 
 
 def finger_opposition(env: Any, hand: HandObjectCfg) -> torch.Tensor:

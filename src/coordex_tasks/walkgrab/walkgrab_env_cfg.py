@@ -29,10 +29,12 @@ them, so that a grasp reads the same whichever way the robot faces. The priors r
 
 Rewards: every term of tab:rew-walkgrab with its weight (x the control step, as every coordex reward).
 Where the paper is cut off or silent, the choices are:
-- hand-bottle distance: the printed formula stops after its first half; the second is 1[grasped], so
-  the term stays at its maximum once the bottle is held;
-- grasp by finger direction: the horizontal angle at the bottle axis between the thumb tip and the
-  mean of the other fingertips, counted while the fingertips are within 10 cm of the bottle;
+- hand-bottle distance: the printed formula stops after its first half, exp(-8.5 d); the second is a
+  wide kernel of the same distance, exp(-2 d), which pays the reach from arm's length, where the first
+  is flat;
+- grasp by finger direction: the angle between the thumb's pointing direction (the joint of its tip's
+  link to the tip) and the other fingers' mean one, counted while the fingertips are within 10 cm of
+  the bottle;
 - thumb opposition: equal weights toward the power-grasp thumb pose; others open: the 16 non-thumb
   joints against the open pose, counted while the fingertips are farther than 10 cm;
 - undesired table contact: six robot parts (pelvis, torso, each leg, each arm with its hand) against
