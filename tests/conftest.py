@@ -25,6 +25,7 @@ def tiny_priors(tmp_path_factory) -> dict[str, Path]:
   demo = sorted((ASSETS / "demos" / "walkgrab").glob("*.npz"))[0]
   build_hand_library(demo, root / "hand", seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
   body = train(apply_overrides(make_task_cfg("BodyPrior"), TINY_DISTILLATION), TINY_DISTILLATION, log_root=root)
-  hand_overrides = [*TINY_DISTILLATION, f"commands.motion.motions={root / 'hand'}"]
+  hand_overrides = [*TINY_DISTILLATION, f"commands.motion.motions={root / 'hand'}",
+                    "agent.teacher=policies/hand_grasp_tracking_wuji"]
   hand = train(apply_overrides(make_task_cfg("HandPrior"), hand_overrides), hand_overrides, log_root=root)
   return {"body": body / "prior", "hand": hand / "prior"}

@@ -61,7 +61,7 @@ def test_a_checkpoint_copied_into_the_wrong_run_is_refused_by_its_own_sizes(tmp_
   run = tmp_path / "run"
   shutil.copytree(POLICIES / "g1_velocity", run)
   (run / "model_993.pt").unlink()
-  torch.save(torch.load(POLICIES / "hand_tracking_wuji" / "model_315.pt", weights_only=False), run / "model_993.pt")
+  torch.save(torch.load(POLICIES / "hand_grasp_tracking_wuji" / "model_386.pt", weights_only=False), run / "model_993.pt")
   _fails(eval_cli.main, [f"checkpoint={run}", "episodes=1", "scene.num_envs=2", "device=cpu"],
          "model_993.pt", "does not fit the models of this env")
 
@@ -214,7 +214,7 @@ def test_run_paths_without_a_checkpoint_or_run_file_and_zero_worlds_are_refused_
   shutil.copy(POLICIES / "g1_velocity" / "model_993.pt", loose)  # a checkpoint without its task.json
   _fails(eval_cli.main, [f"checkpoint={empty}"], "checkpoint=", "no model_<iteration>.pt checkpoint")
   _fails(eval_cli.main, [f"checkpoint={loose}"], "checkpoint=", "task.json is missing")
-  _fails(train_cli.main, ["task=Cartpole", f"init={POLICIES.parent / 'priors' / 'hand_wuji' / 'prior'}"], "init=",
+  _fails(train_cli.main, ["task=Cartpole", f"init={POLICIES.parent / 'priors' / 'hand_wuji_grasp' / 'prior'}"], "init=",
          "no model_<iteration>.pt checkpoint")
   _fails(eval_cli.main, ["task=Cartpole", "scene.num_envs=0", "device=cpu"], "scene.num_envs must be at least 1")
   _fails(train_cli.main, ["task=Cartpole", f"log_root={loose / 'model_993.pt' / 'sub'}"], "log_root=", "is a file")

@@ -125,17 +125,22 @@ def test_body_prior_distills_the_shipped_teacher_and_resumes(tmp_path):
 
 
 def test_a_teacher_of_other_sizes_is_refused_before_training(tmp_path):
-  overrides = _tiny("BodyPrior", tmp_path, ["agent.teacher=policies/hand_tracking_wuji"])
+  overrides = _tiny("BodyPrior", tmp_path, ["agent.teacher=policies/hand_grasp_tracking_wuji"])
   with pytest.raises(IncompatibleInit, match="its actor reads 186 observations and writes 20 actions"):
     train(_cfg("BodyPrior", overrides), overrides, log_root=tmp_path)
 
 
-def test_hand_prior_distills_the_shipped_hand_teacher(tmp_path):
+def test_hand_prior_asks_for_its_teacher_and_distills_a_hand_teacher(tmp_path):
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
   demo = sorted((ASSETS / "demos" / "walkgrab").glob("*.npz"))[0]
   build_hand_library(demo, tmp_path / "hand", seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
   overrides = _tiny("HandPrior", tmp_path, [f"commands.motion.motions={tmp_path / 'hand'}"])
+  # No free-space hand teacher is shipped: HandPrior names what it needs before any env is built.
+  with pytest.raises(ValueError, match="agent.teacher is empty"):
+    train(_cfg("HandPrior", overrides), overrides, log_root=tmp_path)
+  # The shipped grasp teacher reads HandTracking's observations, so it can stand in for a HandTracking run.
+  overrides = [*overrides, "agent.teacher=policies/hand_grasp_tracking_wuji"]
   run = train(_cfg("HandPrior", overrides), overrides, log_root=tmp_path)
   saved = torch.load(run / "model_1.pt", weights_only=False)
   assert saved["student_state_dict"]["prior.0.weight"].shape[1] == 66  # the hand prior reads 66

@@ -77,10 +77,10 @@ def test_a_compact_checkpoint_exports_its_int8_weights_exactly(tmp_path):
 
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
-  library = tmp_path / "hand"  # a small library of the kind the teacher tracks (demos/hand is not shipped)
+  library = tmp_path / "hand"  # a small library of the kind the teacher tracks (demos/hand_grasp is not shipped)
   build_hand_library(Path(__file__).resolve().parents[1] / "assets" / "demos" / "walkgrab" / "walkgrab_s0_000.npz",
-                     library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0))
-  checkpoint, info = load_run("checkpoint", str(POLICIES / "hand_tracking_wuji"))
+                     library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), objects=True)
+  checkpoint, info = load_run("checkpoint", str(POLICIES / "hand_grasp_tracking_wuji"))
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=3",
                                                           f"commands.motion.motions={library}"])
   out = export_checkpoint(cfg, checkpoint, info, tmp_path / "hand.onnx")

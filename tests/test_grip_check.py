@@ -1,6 +1,6 @@
 """tools/grip_check.py: from demonstration starts in the carry, the operator's power-grasp targets keep the
 bottle grasped (WUJI and Dex3-1), the hand prior at zero residual runs, the shipped grasp priors (WUJI and
-Dex3-1) grip within the residual's bound where the free-space priors do not, the shipped WalkGrab policy
+Dex3-1) grip within the residual's bound and not at zero residual, the shipped WalkGrab policy
 keeps the bottle that the priors alone drop, and a bad mode is refused before any env is built."""
 
 from __future__ import annotations
@@ -25,30 +25,30 @@ def test_the_power_grasp_holds_from_demonstration_starts(task):
   assert zero.startswith("zero: ") and "still running" in zero
 
 
-def _greedy(prior: str, task: str = "WalkGrab") -> tuple[int, float]:
-  out = subprocess.run([sys.executable, str(TOOL), f"task={task}", f"prior={prior}", "worlds=4", "steps=30", "greedy:1"],
-                       capture_output=True, text=True, timeout=600)
+def _greedy_and_zero(prior: str, task: str = "WalkGrab") -> tuple[int, float, int]:
+  """Worlds grasped and mean gap with the hand residual searched in [-1, 1]^12, and worlds grasped at zero."""
+  out = subprocess.run([sys.executable, str(TOOL), f"task={task}", f"prior={prior}", "worlds=4", "steps=30", "greedy:1",
+                        "zero"], capture_output=True, text=True, timeout=600)
   assert out.returncode == 0, out.stderr
-  line = out.stdout.strip().splitlines()[-1]
-  found = re.match(r"greedy:1: (\d) of 4 worlds .* mean gap (-?[\d.]+) rad", line)
-  assert found, line
-  return int(found[1]), float(found[2])
+  greedy, zero = out.stdout.strip().splitlines()[-2:]
+  found = re.match(r"greedy:1: (\d) of 4 worlds .* mean gap (-?[\d.]+) rad", greedy)
+  at_zero = re.match(r"zero: (\d) of 4 worlds", zero)
+  assert found and at_zero, (greedy, zero)
+  return int(found[1]), float(found[2]), int(at_zero[1])
 
 
-def test_the_grasp_prior_grips_within_the_bound_and_the_free_space_prior_does_not():
-  # Measured: the grasp prior 3 of 4 worlds (gap 0.39 rad), the free-space prior 0 of 4 (gap 0.11 rad).
-  grasped, gap = _greedy("priors/hand_wuji_grasp/prior")
-  assert grasped >= 2 and gap > 0.3, (grasped, gap)
-  grasped, gap = _greedy("priors/hand_wuji/prior")
-  assert grasped == 0 and gap < 0.2, (grasped, gap)
+# The free-space priors distilled from the free-space teachers gripped in 0 of 4 worlds here (gaps 0.11 and
+# -0.09 rad; docs/walkgrab.md, docs/hands.md); they are no longer shipped (docs/results.md, "Retired artifacts").
+def test_the_grasp_prior_grips_within_the_bound_and_not_at_zero_residual():
+  # Measured: greedy 3 of 4 worlds (gap 0.39 rad); zero residual 0 of 4.
+  grasped, gap, at_zero = _greedy_and_zero("priors/hand_wuji_grasp/prior")
+  assert grasped >= 2 and gap > 0.3 and at_zero == 0, (grasped, gap, at_zero)
 
 
-def test_the_dex3_grasp_prior_grips_within_the_bound_and_its_free_space_prior_does_not():
-  # Measured: the grasp prior 3 of 4 worlds (gap 0.31 rad), the free-space prior 0 of 4 (gap -0.09 rad).
-  grasped, gap = _greedy("priors/hand_dex3_grasp/prior", "WalkGrabDex3")
-  assert grasped >= 2 and gap > 0.2, (grasped, gap)
-  grasped, gap = _greedy("priors/hand_dex3/prior", "WalkGrabDex3")
-  assert grasped == 0 and gap < 0.1, (grasped, gap)
+def test_the_dex3_grasp_prior_grips_within_the_bound_and_not_at_zero_residual():
+  # Measured: greedy 3 of 4 worlds (gap 0.31 rad); zero residual 0 of 4.
+  grasped, gap, at_zero = _greedy_and_zero("priors/hand_dex3_grasp/prior", "WalkGrabDex3")
+  assert grasped >= 2 and gap > 0.2 and at_zero == 0, (grasped, gap, at_zero)
 
 
 def test_the_shipped_walkgrab_policy_keeps_the_bottle_the_priors_alone_drop():

@@ -128,7 +128,7 @@ def test_the_force_term_pays_a_squeeze_and_not_an_open_hand(env):
 
 
 def test_the_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab(library, tmp_path):
-  """HandGraspTracking from the shipped hand teacher, HandGraspPrior from that run, WalkGrab on its prior:
+  """HandGraspTracking from the shipped grasp teacher, HandGraspPrior from that run, WalkGrab on its prior:
   two iterations each, the tiny configuration of the GPU chain."""
   from coordex.assets import resolve_asset_path
   from coordex.train.overrides import apply_overrides
@@ -137,7 +137,7 @@ def test_the_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab(libra
   tiny = ["scene.num_envs=2", "agent.max_iterations=2", "agent.num_steps_per_env=8", "device=cpu",
           f"commands.motion.motions={library}"]
   teacher = train(apply_overrides(make_task_cfg("HandGraspTracking"), tiny), tiny, log_root=tmp_path, export_onnx=False,
-                  init=resolve_asset_path("policies/hand_tracking_wuji"))
+                  init=resolve_asset_path("policies/hand_grasp_tracking_wuji"))
   prior_overrides = [*tiny, f"agent.teacher={teacher}"]
   prior = train(apply_overrides(make_task_cfg("HandGraspPrior"), prior_overrides), prior_overrides, log_root=tmp_path)
   cfg = apply_overrides(make_task_cfg("WalkGrab"), ["scene.num_envs=1", "device=cpu", f"actions.hand.prior={prior}/prior"])
@@ -149,7 +149,7 @@ def test_the_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab(libra
 
 
 def test_the_dex3_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab_dex3(tmp_path):
-  """HandGraspTrackingDex3 from the shipped Dex3-1 teacher, HandGraspPriorDex3 from that run, WalkGrabDex3
+  """HandGraspTrackingDex3 from the shipped Dex3-1 grasp teacher, HandGraspPriorDex3 from that run, WalkGrabDex3
   on its prior: two iterations each, on a Dex3-1 library with the bottle of a G1 + Dex3-1 demonstration."""
   from coordex.assets import resolve_asset_path
   from coordex.train.overrides import apply_overrides
@@ -163,7 +163,7 @@ def test_the_dex3_grasp_chain_runs_on_the_cpu_and_its_prior_drops_into_walkgrab_
   tiny = ["scene.num_envs=2", "agent.max_iterations=2", "agent.num_steps_per_env=8", "device=cpu",
           f"commands.motion.motions={library}"]
   teacher = train(apply_overrides(make_task_cfg("HandGraspTrackingDex3"), tiny), tiny, log_root=tmp_path,
-                  export_onnx=False, init=resolve_asset_path("policies/hand_tracking_dex3"))
+                  export_onnx=False, init=resolve_asset_path("policies/hand_grasp_tracking_dex3"))
   prior_overrides = [*tiny, f"agent.teacher={teacher}"]
   prior = train(apply_overrides(make_task_cfg("HandGraspPriorDex3"), prior_overrides), prior_overrides,
                 log_root=tmp_path)

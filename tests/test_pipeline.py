@@ -146,12 +146,12 @@ def test_the_walkgrab_pipeline_runs_end_to_end_on_the_cpu(tmp_path, capsys):
   body_prior = next(r["artifact"] for r in table if r["stage"] == "body_prior")
   assert f"actions.body.prior={body_prior}/prior" in walkgrab["overrides"]
   # The hand stages close on the demonstrations' bottle: a library that keeps it, the grasp teacher from
-  # the shipped free-space teacher's weights, and the grasp prior WalkGrab then runs on.
+  # the shipped grasp teacher's weights, and the grasp prior WalkGrab then runs on.
   artifacts = {r["stage"]: Path(r["artifact"]) for r in table}
   assert json.loads((artifacts["hand_library"] / "library.json").read_text())["objects"] == ["bottle"]
   teacher = json.loads((artifacts["hand_teacher"] / "task.json").read_text())
   assert teacher["task"] == "HandGraspTracking" and teacher["init"]["checkpoint"].startswith(
-    "assets/policies/hand_tracking_wuji/model_")
+    "assets/policies/hand_grasp_tracking_wuji/model_")
   assert json.loads((artifacts["hand_prior"] / "task.json").read_text())["task"] == "HandGraspPrior"
   assert f"actions.hand.prior={artifacts['hand_prior']}/prior" in walkgrab["overrides"]
   assert "eval" in capsys.readouterr().out
@@ -162,7 +162,7 @@ def test_the_walkgrab_pipeline_runs_end_to_end_on_the_cpu(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("task, stage", [("WalkPickTurn", "walkpickturn"), ("OpenFridge", "openfridge")])
-def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task, stage, tmp_path):
+def test_the_other_tasks_pipelines_train_their_own_stages_and_end_in_their_task(task, stage, tmp_path):
   root = tmp_path / stage
   pipeline_cli.main([f"task={task}", "preset=tiny", "shipped=all", f"root={root}", "device=cpu"])
   table = json.loads((root / "stages.json").read_text())
@@ -172,9 +172,13 @@ def test_the_other_tasks_pipelines_end_in_their_task_on_the_shipped_priors(task,
   started_from = json.loads((Path(artifacts["body_teacher"]) / "task.json").read_text())["init"]
   assert started_from["task"] == "BodyTracking"
   assert started_from["checkpoint"].startswith("assets/policies/body_tracking_walkgrab/model_")
+  # No free-space hand stage is shipped: theirs train, the teacher from the shipped grasp teacher's weights.
+  assert states["hand_teacher"] == states["hand_prior"] == "done"
+  teacher = json.loads((Path(artifacts["hand_teacher"]) / "task.json").read_text())
+  assert teacher["task"] == "HandTracking"
+  assert teacher["init"]["checkpoint"].startswith("assets/policies/hand_grasp_tracking_wuji/model_")
   assert [r["stage"] for r in table][-2:] == [stage, "eval"]
   assert states[stage] == states["eval"] == "done"
-  assert states["hand_prior"] == "shipped"
   # Its own demonstrations; its body teacher and prior are not shipped, so they train.
   assert Path(artifacts["demos"]).name == task.lower()
   assert states["body_teacher"] == states["body_prior"] == "done"
@@ -248,20 +252,21 @@ def test_the_shipped_grasp_teacher_and_prior_stand_in_for_the_hand_stages(tmp_pa
   assert f"actions.hand.prior={table['hand_prior']['artifact']}/prior" in walkgrab["overrides"]
 
 
-@pytest.mark.parametrize("task, teacher, prior", [
-  ("WalkGrab", ("HandTracking", "policies/hand_tracking_wuji"), ("HandPrior", "priors/hand_wuji")),
-  ("WalkGrabDex3", ("HandTrackingDex3", "policies/hand_tracking_dex3"), ("HandPriorDex3", "priors/hand_dex3"))])
-def test_the_free_hand_preset_puts_the_free_space_hand_stages_back(task, teacher, prior):
+@pytest.mark.parametrize("task, teacher, prior, start", [
+  ("WalkGrab", "HandTracking", "HandPrior", "policies/hand_grasp_tracking_wuji"),
+  ("WalkGrabDex3", "HandTrackingDex3", "HandPriorDex3", "policies/hand_grasp_tracking_dex3")])
+def test_the_free_hand_preset_puts_the_free_space_hand_stages_back(task, teacher, prior, start):
   from coordex.train.pipeline import make_pipeline
 
   grasp = make_pipeline(task)
   assert grasp.stage("hand_library").objects is True and grasp.stage("hand_teacher").task.startswith("HandGrasp")
-  assert grasp.stage("hand_teacher").init == teacher[1]  # the grasp teacher starts from the free-space one
+  assert grasp.stage("hand_teacher").init == grasp.stage("hand_teacher").shipped == start
   free = make_pipeline(task)
   apply_stage_settings(free, [f"{stage}.{item}" for stage, items in free.presets["free_hand"].items() for item in items])
-  assert free.stage("hand_library").objects is False and free.stage("hand_teacher").init is None
-  assert (free.stage("hand_teacher").task, free.stage("hand_teacher").shipped) == teacher
-  assert (free.stage("hand_prior").task, free.stage("hand_prior").shipped) == prior
+  # Both kinds of hand teacher start from the shipped grasp teacher; no free-space stand-in is shipped.
+  assert free.stage("hand_library").objects is False and free.stage("hand_teacher").init == start
+  assert (free.stage("hand_teacher").task, free.stage("hand_teacher").shipped) == (teacher, None)
+  assert (free.stage("hand_prior").task, free.stage("hand_prior").shipped) == (prior, None)
   # The other stages are untouched.
   assert [s.name for s in free.stages] == [s.name for s in grasp.stages]
   assert free.stage("body_teacher") == grasp.stage("body_teacher")

@@ -122,14 +122,17 @@ def test_shipped_body_teacher_tracks_the_walkgrab_clips(tmp_path):
   _assert_onnx_acts_like_the_checkpoint("body_tracking_walkgrab", policy, obs, onnx)
 
 
-@pytest.mark.parametrize("folder, hand", [("hand_tracking_wuji", WUJI), ("hand_tracking_dex3", DEX3)],
+@pytest.mark.parametrize("folder, hand, demos", [("hand_grasp_tracking_wuji", WUJI, "walkgrab"),
+                                                 ("hand_grasp_tracking_dex3", DEX3, "walkgrab_dex3")],
                          ids=["wuji", "dex3"])
-def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, folder, hand):
+def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, folder, hand, demos):
+  """The grasp teachers on a library of the demonstrations' hand with its bottle, as they were trained."""
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
-  demo = sorted((POLICIES.parent / "demos" / "walkgrab").glob("*.npz"))[0]
+  demo = sorted((POLICIES.parent / "demos" / demos).glob("*.npz"))[0]
   library = tmp_path / "library"
-  build_hand_library(demo, library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), hand=hand)
+  build_hand_library(demo, library, seed=0, speeds=(1.0,), synthetic=1, synthetic_s=(3.0, 3.0), hand=hand,
+                     objects=True)
   checkpoint, info = load_run("checkpoint", str(POLICIES / folder))
   cfg = build_task_cfg(info["task"], info["overrides"] + ["device=cpu", "scene.num_envs=4",
                                                           f"commands.motion.motions={library}"])
@@ -144,8 +147,9 @@ def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, fol
       failures += int(env.termination_manager.terminated.sum())
       running = metrics.steps > 0
       tips.append((metrics.sums["fingertips_mm"][running] / metrics.steps[running]).mean())
-  # Zero actions (fingers held at the default pose) end 5 episodes of the Dex3-1's 90 steps here. Their
-  # fingertip mean stays near 3 mm: the keypoint-error termination ends a world before its error grows.
+  # Zero actions (fingers held at the default pose) end 4 (WUJI) and 2 (Dex3-1) episodes of these 90 steps.
+  # Their fingertip means stay low (1.7 and 2.4 mm): the keypoint-error termination ends a world before its
+  # error grows. The teachers, pressing on the bottle, read 5.2 and 8.2 mm with no failure.
   assert failures == 0
   # The last steps' running means over each world's episode so far: a few millimetres when trained.
   assert float(torch.stack(tips[-30:]).mean()) < 15.0, tips[-1]

@@ -59,7 +59,8 @@ class PriorLatentActions:
   """28 actions: the body prior's 16-d residual, then the hand prior's 12-d one (EMA 0.4). The priors
   default to the shipped ones under assets/priors; the hand's is the one distilled from the teacher that
   closes on the bottle (priors/hand_wuji_grasp), since within the residual's bound only it grips
-  (docs/walkgrab.md). priors/hand_wuji/prior, from the free-space teacher, is the one before it."""
+  (docs/walkgrab.md). The one before it, from the free-space teacher, is in the history (docs/results.md,
+  "Retired artifacts")."""
 
   body: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/body_walkgrab/prior", obs_group="body_prior")
   hand: LatentPriorActionCfg = term(LatentPriorActionCfg, prior="priors/hand_wuji_grasp/prior", obs_group="hand_prior",

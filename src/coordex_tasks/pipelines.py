@@ -2,12 +2,15 @@
 
 WalkGrab: the leg controller walks the scripted operator's demonstrations; the body teacher tracks
 them and the hand teacher tracks the hand library made from them, closing on the demonstrations'
-bottle (HandGraspTracking, from the shipped free-space teacher's weights; preset `free_hand`: the
-free-space HandTracking); both are distilled into priors; WalkGrab trains on the frozen priors and is
+bottle (HandGraspTracking; preset `free_hand`: the free-space HandTracking); both are distilled into
+priors; WalkGrab trains on the frozen priors and is
 evaluated as in the paper. OpenFridge and WalkPickTurn run the same chain on their own demonstrations
 (the paper's task-specific body priors; no body teacher or prior of theirs is shipped, so those two
 stages always train), with the free-space hand stages: the fridge's handle is jointed, which a grasp
-library cannot keep, and a cube library has not been tried. The shipped leg controller
+library cannot keep, and a cube library has not been tried. No free-space hand teacher or prior is shipped
+either, so those stages always train too. Every hand teacher starts from the shipped grasp teacher of its
+hand (the hand teachers of both kinds read the same observations), as the other tasks' body teachers start
+from WalkGrab's. The shipped leg controller
 and demonstrations stand in for stage 1 by default (`shipped=`), and the shipped teachers and priors
 can stand in for theirs. WalkGrabDex3 runs WalkGrab's chain with the Dex3-1 hand stages (its hand library
 from the demonstrations recorded with the G1 + Dex3-1, `hand_demos`; its own hand teacher and prior) and
@@ -31,9 +34,10 @@ def _tiny(*names: str) -> dict[str, tuple[str, ...]]:
 
 
 _HAND_STAGES = {
-  # (hand, grasp): teacher task, prior task, their shipped stand-ins
-  ("wuji", False): ("HandTracking", "HandPrior", "policies/hand_tracking_wuji", "priors/hand_wuji"),
-  ("dex3", False): ("HandTrackingDex3", "HandPriorDex3", "policies/hand_tracking_dex3", "priors/hand_dex3"),
+  # (hand, grasp): teacher task, prior task, their shipped stand-ins (none of the free-space stages:
+  # docs/results.md, "Retired artifacts")
+  ("wuji", False): ("HandTracking", "HandPrior", None, None),
+  ("dex3", False): ("HandTrackingDex3", "HandPriorDex3", None, None),
   ("wuji", True): ("HandGraspTracking", "HandGraspPrior", "policies/hand_grasp_tracking_wuji",
                    "priors/hand_wuji_grasp"),
   ("dex3", True): ("HandGraspTrackingDex3", "HandGraspPriorDex3", "policies/hand_grasp_tracking_dex3",
@@ -57,8 +61,8 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
   WalkGrab teacher, which walks and already follows most of the other tasks' clips; `hand` the hand of
   the hand stages; `hand_demo` the demonstrations of the robot carrying that hand, recorded by stage
   `hand_demos` for the hand library (None: the hand library comes from `demo`'s); `grasp` the hand stages
-  that close on the demonstrations' objects (HandGraspTracking, from the shipped free-space teacher's
-  weights, then HandGraspPrior) instead of the free-space ones."""
+  that close on the demonstrations' objects (HandGraspTracking, then HandGraspPrior) instead of the
+  free-space ones. The hand teacher starts from the shipped grasp teacher of `hand` either way."""
   teacher_task, prior_task, shipped_teacher, shipped_prior = _HAND_STAGES[hand.name, grasp]
   return (
     TrainStage("leg_controller", task="G1WujiVelocity", init="policies/g1_velocity",
@@ -72,7 +76,7 @@ def _prior_stages(demo: str = "WalkGrab", body: str | None = "walkgrab", hand: H
                shipped=body and f"policies/body_tracking_{body}",
                init=None if body else "policies/body_tracking_walkgrab"),
     TrainStage("hand_teacher", task=teacher_task, overrides=("commands.motion.motions={hand_library}",),
-               shipped=shipped_teacher, init=_HAND_STAGES[hand.name, False][2] if grasp else None),
+               shipped=shipped_teacher, init=_HAND_STAGES[hand.name, True][2]),
     TrainStage("body_prior", task="BodyPrior",
                overrides=("commands.motion.motions={demos}", "agent.teacher={body_teacher}"),
                shipped=body and f"priors/body_{body}"),
@@ -109,13 +113,13 @@ def _task_pipeline(task: str, stage: str, demo: str = "WalkGrab", body: str | No
 
 
 def _free_hand(hand: HandSpec) -> dict[str, tuple[str, ...]]:
-  """The free-space hand stages: the hand library without its objects, `HandTracking` from scratch and
-  `HandPrior` (for the Dex3-1 their Dex3 tasks), with their shipped stand-ins."""
-  teacher_task, prior_task, teacher, prior = _HAND_STAGES[hand.name, False]
+  """The free-space hand stages: the hand library without its objects, `HandTracking` and `HandPrior` (for the
+  Dex3-1 their Dex3 tasks). No stand-in of theirs is shipped; changing a stage's task drops the grasp one."""
+  teacher_task, prior_task, _, _ = _HAND_STAGES[hand.name, False]
   return {
     "hand_library": ("objects=false",),
-    "hand_teacher": (f"task={teacher_task}", "init=none", f"shipped={teacher}"),
-    "hand_prior": (f"task={prior_task}", f"shipped={prior}"),
+    "hand_teacher": (f"task={teacher_task}",),
+    "hand_prior": (f"task={prior_task}",),
   }
 
 

@@ -267,7 +267,8 @@ class DistillationRunnerCfg:
 
     if not self.teacher:
       raise ValueError("agent.teacher is empty: give the run folder or checkpoint of the PPO teacher to distill, "
-                       "e.g. agent.teacher=policies/body_tracking_walkgrab")
+                       "a run of the teacher's task (e.g. agent.teacher=logs/hand_tracking/<run>) or a shipped "
+                       "one (policies/body_tracking_walkgrab, policies/hand_grasp_tracking_wuji)")
     path = resolve_asset_path(self.teacher)
     if not path.exists():
       raise ValueError(f"agent.teacher={self.teacher}: no such run folder or checkpoint (relative paths are also "

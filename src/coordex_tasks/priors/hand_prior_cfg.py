@@ -5,11 +5,15 @@ parts, `goal` (keypoint targets, keypoint velocity targets and the reference wri
 (wrist velocity in the wrist frame, finger positions relative to default, finger velocities, last
 action: 66), the prior's and decoder's input. PIPELINE-FACTS §4.1: latent 12, lr 5e-4, KL 1e-2 ->
 1e-3 over updates 15k-25k; the hand's network sizes are not given, so the body prior's
-[512, 256, 128] is used. The rest as BodyPrior (DistillationRunnerCfg's defaults).
+[512, 256, 128] is used. The rest as BodyPrior (DistillationRunnerCfg's defaults). No free-space
+teacher is shipped (the one distilled into the first WUJI prior, policies/hand_tracking_wuji, is in
+the history: docs/results.md, "Retired artifacts"), so HandPrior asks for its teacher:
+`agent.teacher=logs/hand_tracking/<run>`.
 
 HandPriorDex3 distills the Dex3-1 hand teacher (HandTrackingDex3) the same way into a 12-d prior too, so
 the residual interface of the tasks does not change with the hand (the paper's App. Real-World Demos);
-its inputs are 60 (goal) and 27 (prior: wrist velocity 6, 7 joint positions, velocities and actions).
+its inputs are 60 (goal) and 27 (prior: wrist velocity 6, 7 joint positions, velocities and actions);
+its teacher is a HandTrackingDex3 run (`agent.teacher=logs/hand_tracking_dex3/<run>`).
 
 HandGraspPrior distills a HandGraspTracking teacher (the hand closing on the demonstrations' bottle) in
 its env, so the prior also sees fingers stalled on an object with their targets past them: the grip
@@ -41,7 +45,7 @@ class HandPriorObservations:
   prior: HandProprioObs = field(default_factory=HandProprioObs)
 
 
-def hand_prior_agent(teacher: str = "policies/hand_tracking_wuji", experiment_name: str = "hand_prior") -> DistillationRunnerCfg:
+def hand_prior_agent(teacher: str = "", experiment_name: str = "hand_prior") -> DistillationRunnerCfg:
   return DistillationRunnerCfg(
     teacher=teacher, experiment_name=experiment_name,
     student=LatentVaeCfg(latent_dim=12, hidden_dims=(512, 256, 128)),
@@ -58,10 +62,7 @@ class HandPriorCfg(HandTrackingCfg, task="HandPrior"):
 @dataclass
 class HandPriorDex3Cfg(HandTrackingDex3Cfg, task="HandPriorDex3"):
   observations: HandPriorObservations = field(default_factory=HandPriorObservations)
-  agent: DistillationRunnerCfg = field(
-    default_factory=lambda: hand_prior_agent("policies/hand_tracking_dex3", "hand_prior_dex3"))
-  """From the shipped Dex3-1 teacher (assets/policies/hand_tracking_dex3); any HandTrackingDex3 run can stand in
-  (agent.teacher=logs/hand_tracking_dex3/<run>)."""
+  agent: DistillationRunnerCfg = field(default_factory=lambda: hand_prior_agent(experiment_name="hand_prior_dex3"))
 
 
 @dataclass

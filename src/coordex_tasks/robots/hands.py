@@ -21,7 +21,7 @@ from coordex_tasks.robots import dex3, g1_with_hand, wuji_hand
 @dataclass(frozen=True)
 class HandSpec:
   name: str
-  """Short name: the shipped artifacts are policies/hand_tracking_<name> and priors/hand_<name>."""
+  """Short name: the shipped artifacts are policies/hand_grasp_tracking_<name> and priors/hand_<name>_grasp."""
   joint_names: tuple[str, ...]
   """The hand's hinges in model order."""
   open_joint_pos: dict[str, float]

@@ -139,8 +139,10 @@ def _hand_grasp_sim() -> SimCfg:
 
 @dataclass
 class HandGraspTrackingCfg(HandTrackingCfg, task="HandGraspTracking"):
-  """HandTracking with the demonstrations' bottle in the hand (module docstring); start it from the shipped
-  hand teacher: `init=policies/hand_tracking_wuji` (an init= run starts at agent.init_learning_rate)."""
+  """HandTracking with the demonstrations' bottle in the hand (module docstring); start it from a hand
+  teacher: a HandTracking run, as the shipped one started from the free-space teacher (docs/results.md,
+  "Retired artifacts"), or the shipped grasp teacher, `init=policies/hand_grasp_tracking_wuji` (an init=
+  run starts at agent.init_learning_rate)."""
 
   scene: SceneCfg = field(default_factory=hand_grasp_scene)
   sim: SimCfg = field(default_factory=_hand_grasp_sim)
@@ -153,8 +155,8 @@ class HandGraspTrackingCfg(HandTrackingCfg, task="HandGraspTracking"):
 
 @dataclass
 class HandGraspTrackingDex3Cfg(HandGraspTrackingCfg, task="HandGraspTrackingDex3"):
-  """HandGraspTracking on the floating Dex3-1 hand (module docstring); start it from the shipped Dex3-1
-  teacher: `init=policies/hand_tracking_dex3`."""
+  """HandGraspTracking on the floating Dex3-1 hand (module docstring); start it from a Dex3-1 hand teacher
+  (a HandTrackingDex3 run, or `init=policies/hand_grasp_tracking_dex3`)."""
 
   scene: SceneCfg = field(default_factory=lambda: hand_grasp_scene(DEX3))
   commands: HandGraspCommands = field(

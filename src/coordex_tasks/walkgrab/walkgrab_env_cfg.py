@@ -376,7 +376,7 @@ def dex3_events() -> WalkGrabEvents:
 @dataclass
 class WalkGrabDex3Cfg(WalkGrabCfg, task="WalkGrabDex3"):
   """WalkGrab on the G1 + Dex3-1, over the shipped grasping Dex3-1 hand prior (assets/priors/hand_dex3_grasp,
-  which grips within the residual's bound where the free-space priors/hand_dex3 does not: docs/hands.md);
+  which grips within the residual's bound where the free-space Dex3-1 prior did not: docs/hands.md);
   another HandPriorDex3 or HandGraspPriorDex3 run's prior can stand in (`actions.hand.prior=<run>/prior`)."""
 
   scene: SceneCfg = field(default_factory=lambda: walkgrab_task_scene(DEX3))
