@@ -59,3 +59,23 @@ def test_a_bad_export_path_is_refused_before_the_env_is_built(tmp_path):
     play_cli.main([f"checkpoint={POLICY}", f"export={tmp_path / 'walk.txt'}"])
   with pytest.raises(SystemExit, match="missing does not exist"):
     play_cli.main([f"checkpoint={POLICY}", f"export={tmp_path / 'missing' / 'walk.npz'}"])
+
+
+def test_the_shipped_walkgrab_export_replays_open_loop_for_two_seconds():
+  """assets/trajectories/walkgrab_g1_wuji.npz: the G1's 29 joints then the WUJI hand's 20; native MuJoCo replaying
+  its targets from its recorded state (robot and bottle) tracks the recorded joints over the first 2 s."""
+  from coordex_tasks.robots import WUJI
+
+  path = Path(__file__).resolve().parents[1] / "assets" / "trajectories" / "walkgrab_g1_wuji.npz"
+  traj = load_trajectory(path)
+  assert traj.joint_names == [*G1_JOINT_NAMES, *WUJI.joint_names] and traj.target.shape == (300, 49)
+  info = json.loads((POLICY.parent / "walkgrab" / "task.json").read_text())
+  env = ManagerBasedRlEnv(apply_overrides(make_task_cfg(info["task"]), [*info["overrides"], "scene.num_envs=1",
+                                                                         "device=cpu"]))
+  two_s = load_trajectory(path)
+  for name in ("time", "target", "measured"):
+    setattr(two_s, name, getattr(traj, name)[:120])
+  error = np.abs(replay_open_loop(two_s, native_model(env, 0)) - two_s.measured)
+  # Measured: body 1.7e-3 rad, hand 1.35e-2 rad (the fingers on the bottle); the robot falls open loop after ~3 s.
+  assert error[:, :29].max() < 5e-3 and error[:, 29:].max() < 3e-2, (error[:, :29].max(), error[:, 29:].max())
+  assert np.abs(traj.measured[-1, :12] - traj.measured[0, :12]).max() > 0.1  # the legs walked
