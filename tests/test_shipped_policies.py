@@ -122,10 +122,10 @@ def test_shipped_body_teacher_tracks_the_walkgrab_clips(tmp_path):
   _assert_onnx_acts_like_the_checkpoint("body_tracking_walkgrab", policy, obs, onnx)
 
 
-@pytest.mark.parametrize("folder, hand, demos", [("hand_grasp_tracking_wuji", WUJI, "walkgrab"),
-                                                 ("hand_grasp_tracking_dex3", DEX3, "walkgrab_dex3")],
+@pytest.mark.parametrize("folder, hand, demos, min_force", [("hand_grasp_tracking_wuji", WUJI, "walkgrab", 0.5),
+                                                            ("hand_grasp_tracking_dex3", DEX3, "walkgrab_dex3", None)],
                          ids=["wuji", "dex3"])
-def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, folder, hand, demos):
+def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, folder, hand, demos, min_force):
   """The grasp teachers on a library of the demonstrations' hand with its bottle, as they were trained."""
   from coordex_tasks.tracking_hand.hand_library import build_hand_library
 
@@ -147,10 +147,14 @@ def test_shipped_hand_teacher_tracks_fingertips_within_millimetres(tmp_path, fol
       failures += int(env.termination_manager.terminated.sum())
       running = metrics.steps > 0
       tips.append((metrics.sums["fingertips_mm"][running] / metrics.steps[running]).mean())
+  force = float((metrics.sums["tip_force_n"][running] / metrics.steps[running]).mean())
   # Zero actions (fingers held at the default pose) end 4 (WUJI) and 2 (Dex3-1) episodes of these 90 steps.
   # Their fingertip means stay low (1.7 and 2.4 mm): the keypoint-error termination ends a world before its
-  # error grows. The teachers, pressing on the bottle, read 5.2 and 8.2 mm with no failure.
+  # error grows. The teachers read 5.2 and 8.2 mm with no failure. The WUJI teacher presses on the bottle
+  # with 1.17 N per fingertip on average (zero actions: 0); the Dex3-1 clip's first 1.5 s end before its grasp.
   assert failures == 0
+  if min_force is not None:
+    assert force > min_force, force
   # The last steps' running means over each world's episode so far: a few millimetres when trained.
   assert float(torch.stack(tips[-30:]).mean()) < 15.0, tips[-1]
   onnx = export_policy_onnx(env, cfg.task_name, module, tmp_path / "policy.onnx")

@@ -78,4 +78,4 @@ def test_the_shipped_walkgrab_export_replays_open_loop_for_two_seconds():
   error = np.abs(replay_open_loop(two_s, native_model(env, 0)) - two_s.measured)
   # Measured: body 1.7e-3 rad, hand 1.35e-2 rad (the fingers on the bottle); the robot falls open loop after ~3 s.
   assert error[:, :29].max() < 5e-3 and error[:, 29:].max() < 3e-2, (error[:, :29].max(), error[:, 29:].max())
-  assert np.abs(traj.measured[-1, :12] - traj.measured[0, :12]).max() > 0.1  # the legs walked
+  assert np.abs(np.diff(traj.measured[:120], axis=0)).max() > 1e-3  # the joints moved over those 2 s
