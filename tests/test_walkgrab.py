@@ -268,7 +268,7 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
   result = evaluate(cfg, checkpoint, info, episodes=4)
   assert result.episodes >= 4
   assert set(result.terminations) == {"time_out", "fall", "dropped", "passed_without_grasp"}
-  assert {"success", "reach", "grasp", "stop", "action_rate", "max_root_x"} <= set(result.metrics)
+  assert {"success", "reach", "grasp", "stop", "action_rate", "max_root_x", "body_saturation"} <= set(result.metrics)
   assert result.success_rate == result.metrics["success"] == 0.0  # 0.5 s from the start: nowhere near x = 2 m
   assert -1.0 <= result.metrics["max_root_x"] <= -0.6  # 0.5 s from a start in [-1.0, -0.7] m
   profile = result.profiles["velocity"]
@@ -332,3 +332,15 @@ def test_the_shipped_priors_drive_walkgrab_as_configured(task, hand_prior_task, 
   assert list(dims.items()) == [tuple(t) for t in hand.input_layout]
   low, high = env.scene["robot"].joint_limits[hand_term.joint_index].T
   assert torch.all(hand_term.target >= low - 1e-6) and torch.all(hand_term.target <= high + 1e-6)
+
+
+def test_the_saturation_metrics_count_residual_components_on_the_tanh_bound(env):
+  everyone = torch.arange(env.num_envs)
+  env.metrics_manager.reset(everyone)
+  body, hand = env.action_manager.terms["body"], env.action_manager.terms["hand"]
+  body.raw_action.copy_(torch.tensor([[1.0] * 16, [-0.995] * 8 + [0.98] * 8]))
+  hand.raw_action.copy_(torch.tensor([[0.5] * 12, [0.0] * 11 + [-1.0]]))
+  env.metrics_manager.compute()
+  sums = env.metrics_manager.sums
+  torch.testing.assert_close(sums["body_saturation"], torch.tensor([1.0, 0.5]))
+  torch.testing.assert_close(sums["hand_saturation"], torch.tensor([0.0, 1.0 / 12.0]))

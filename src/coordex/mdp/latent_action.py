@@ -150,3 +150,20 @@ def decoded_action(env: Any, term: str) -> torch.Tensor:
   """The latent term's decoded action (its prior's joint-space action, before scale and offset): what
   a prior-input group lists as `actions` in place of the policy's latent action, as in distillation."""
   return env.action_manager.terms[term].decoded
+
+
+class ResidualSaturation:
+  """Share of a latent action term's residual components with |action| >= level, per step (N,). With a
+  tanh-bounded actor (WalkGrab's) a component past 0.99 sits where tanh's slope is below 0.02 and the
+  mean's gradient has all but vanished. The env sees what the policy sent: in training the sampled
+  action (mean and noise), in an evaluation the deterministic mean. Params: term (a LatentPriorAction),
+  level (default 0.99)."""
+
+  def __init__(self, env: Any, cfg: Any):
+    name = cfg.params["term"]
+    if not isinstance(env.action_manager.terms.get(name), LatentPriorAction):
+      raise ValueError(f"ResidualSaturation: action term {name!r} is not a latent prior action "
+                       f"(terms: {sorted(env.action_manager.terms)})")
+
+  def __call__(self, env: Any, term: str, level: float = 0.99) -> torch.Tensor:
+    return (env.action_manager.terms[term].raw_action.abs() >= level).float().mean(dim=1)

@@ -30,6 +30,7 @@ from coordex_tasks.walkgrab.walkgrab_env_cfg import (
   CriticObs,
   WalkGrabActions,
   WalkGrabCfg,
+  WalkGrabMetrics,
   WalkGrabObservations,
   walkgrab_agent,
 )
@@ -101,6 +102,8 @@ def _all_joint_agent() -> PpoRunnerCfg:
 @dataclass
 class WalkGrabAllJointCfg(WalkGrabCfg, task="WalkGrabAllJoint"):
   actions: AllJointActions = field(default_factory=AllJointActions)
+  metrics: WalkGrabMetrics = field(default_factory=lambda: WalkGrabMetrics(body_saturation=None, hand_saturation=None))
+  """No latent residual to saturate."""
   observations: AllJointObservations = field(default_factory=AllJointObservations)
   agent: PpoRunnerCfg = field(default_factory=_all_joint_agent)
 
@@ -134,6 +137,7 @@ def _body_prior_hand_joint_agent() -> PpoRunnerCfg:
 @dataclass
 class WalkGrabBodyPriorHandJointCfg(WalkGrabCfg, task="WalkGrabBodyPriorHandJoint"):
   actions: BodyPriorHandJointActions = field(default_factory=BodyPriorHandJointActions)
+  metrics: WalkGrabMetrics = field(default_factory=lambda: WalkGrabMetrics(hand_saturation=None))
   observations: BodyPriorHandJointObservations = field(default_factory=BodyPriorHandJointObservations)
   agent: PpoRunnerCfg = field(default_factory=_body_prior_hand_joint_agent)
 

@@ -87,7 +87,7 @@ from coordex.mdp import hand_object as ho
 from coordex.mdp import manipulation
 from coordex.mdp.clip_reset import ResetFromClipsCfg
 from coordex.mdp.hand_object import HandObjectCfg
-from coordex.mdp.latent_action import prior_mean
+from coordex.mdp.latent_action import ResidualSaturation, prior_mean
 from coordex.mdp.metrics import JointTargetRate, SucceededWithoutFall
 from coordex.scene import SceneCfg
 from coordex.sim import SimCfg
@@ -296,6 +296,9 @@ class WalkGrabMetrics:
                              params={**_HAND, "speed": 0.1, "distance": 0.5})
   action_rate: MetricTermCfg = term(MetricTermCfg, func=JointTargetRate, params={"term": "body"})
   """Mean change of the decoded body joint targets per control step [rad]."""
+  body_saturation: MetricTermCfg | None = term(MetricTermCfg, func=ResidualSaturation, params={"term": "body"})
+  """Share of the body residual's components at |action| >= 0.99 (on the actor's tanh bound)."""
+  hand_saturation: MetricTermCfg | None = term(MetricTermCfg, func=ResidualSaturation, params={"term": "hand"})
   grasped_share: MetricTermCfg = term(MetricTermCfg, func=ho.object_held, params=_HAND)
   tip_distance: MetricTermCfg = term(MetricTermCfg, func=ho.tip_distance, params=_HAND)
   tip_contact: MetricTermCfg = term(MetricTermCfg, func=ho.fingertip_contact, params=_HAND)
