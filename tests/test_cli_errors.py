@@ -61,7 +61,8 @@ def test_a_checkpoint_copied_into_the_wrong_run_is_refused_by_its_own_sizes(tmp_
   run = tmp_path / "run"
   shutil.copytree(POLICIES / "g1_velocity", run)
   (run / "model_993.pt").unlink()
-  torch.save(torch.load(POLICIES / "hand_grasp_tracking_wuji" / "model_386.pt", weights_only=False), run / "model_993.pt")
+  hand_teacher = POLICIES / "hand_grasp_tracking_wuji" / "model_386.pt"
+  torch.save(torch.load(hand_teacher, weights_only=False), run / "model_993.pt")
   _fails(eval_cli.main, [f"checkpoint={run}", "episodes=1", "scene.num_envs=2", "device=cpu"],
          "model_993.pt", "does not fit the models of this env")
 

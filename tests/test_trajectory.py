@@ -4,6 +4,7 @@ open loop from the recorded state tracks the recorded joints."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -72,9 +73,7 @@ def test_the_shipped_walkgrab_export_replays_open_loop_for_two_seconds():
   info = json.loads((POLICY.parent / "walkgrab" / "task.json").read_text())
   env = ManagerBasedRlEnv(apply_overrides(make_task_cfg(info["task"]), [*info["overrides"], "scene.num_envs=1",
                                                                          "device=cpu"]))
-  two_s = load_trajectory(path)
-  for name in ("time", "target", "measured"):
-    setattr(two_s, name, getattr(traj, name)[:120])
+  two_s = dataclasses.replace(traj, **{name: getattr(traj, name)[:120] for name in ("time", "target", "measured")})
   error = np.abs(replay_open_loop(two_s, native_model(env, 0)) - two_s.measured)
   # Measured: body 1.7e-3 rad, hand 1.35e-2 rad (the fingers on the bottle); the robot falls open loop after ~3 s.
   assert error[:, :29].max() < 5e-3 and error[:, 29:].max() < 3e-2, (error[:, :29].max(), error[:, 29:].max())

@@ -267,9 +267,9 @@ class DistillationRunnerCfg:
 
     if not self.teacher:
       raise ValueError("agent.teacher is empty: give the run folder or checkpoint of the PPO teacher to distill, "
-                       "a run of the teacher's task (e.g. agent.teacher=logs/hand_tracking/<run>, logs/hand_tracking_dex3/<run>) or "
-                       "a shipped one (policies/body_tracking_walkgrab, policies/hand_grasp_tracking_wuji, "
-                       "policies/hand_grasp_tracking_dex3)")
+                       "a run of the teacher's task (e.g. agent.teacher=logs/hand_tracking/<run>, "
+                       "logs/hand_tracking_dex3/<run>) or a shipped one (policies/body_tracking_walkgrab, "
+                       "policies/hand_grasp_tracking_wuji, policies/hand_grasp_tracking_dex3)")
     path = resolve_asset_path(self.teacher)
     if not path.exists():
       raise ValueError(f"agent.teacher={self.teacher}: no such run folder or checkpoint (relative paths are also "

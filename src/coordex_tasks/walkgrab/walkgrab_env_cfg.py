@@ -299,6 +299,7 @@ class WalkGrabMetrics:
   body_saturation: MetricTermCfg | None = term(MetricTermCfg, func=ResidualSaturation, params={"term": "body"})
   """Share of the body residual's components at |action| >= 0.99 (on the actor's tanh bound)."""
   hand_saturation: MetricTermCfg | None = term(MetricTermCfg, func=ResidualSaturation, params={"term": "hand"})
+  """The same for the hand residual's 12."""
   grasped_share: MetricTermCfg = term(MetricTermCfg, func=ho.object_held, params=_HAND)
   tip_distance: MetricTermCfg = term(MetricTermCfg, func=ho.tip_distance, params=_HAND)
   tip_contact: MetricTermCfg = term(MetricTermCfg, func=ho.fingertip_contact, params=_HAND)
