@@ -56,3 +56,55 @@ def test_jit_export_computes_the_model_mean():
 def test_head_groups_that_the_actor_does_not_read_are_refused():
   with pytest.raises(ValueError, match=r"head groups \['object'\] are not among"):
     _actor(hand_groups=("hand_prior", "object"))
+
+
+def _saturate(actor: CoordinatedActor, value: float = 5.0) -> None:
+  """Push every pre-tanh output to about `value` (the heads' last biases), so tanh's slope is ~0."""
+  with torch.no_grad():
+    for head in (actor.mlp.body_head, actor.mlp.hand_head):
+      head[-1].weight.mul_(1e-3)
+      head[-1].bias.fill_(value)
+
+
+def test_the_pull_back_moves_a_saturated_mean_off_the_bound_and_leaves_the_forward_pass_alone():
+  obs = _obs(64)
+  plain, bounded = _actor(), _actor(mean_bound=2.0)
+  bounded.load_state_dict(plain.state_dict())
+  for actor in (plain, bounded):
+    _saturate(actor)
+  torch.testing.assert_close(bounded(obs), plain(obs))  # same weights, same means
+  for actor in (plain, bounded):
+    actor.zero_grad()
+    actor(obs).mean(0).sum().backward()  # a loss that would raise every mean, were tanh not flat there
+  grad_plain, grad_bounded = plain.mlp.body_head[-1].bias.grad, bounded.mlp.body_head[-1].bias.grad
+  assert grad_plain.abs().max() < 1e-3  # tanh'(5) = 1.8e-4 per sample: PPO's gradient has vanished
+  # The penalty's gradient is coef * (|x| - bound) = 3 per component, batch-averaged: it points back down.
+  torch.testing.assert_close(grad_bounded, torch.full_like(grad_bounded, 3.0), atol=2e-2, rtol=0)
+  biases = [bounded.mlp.body_head[-1].bias, bounded.mlp.hand_head[-1].bias]
+  opt = torch.optim.Adam(biases, lr=0.05)
+  for _ in range(200):  # the penalty alone: the means settle at the bound, tanh's slope back to 0.07
+    opt.zero_grad()
+    (0.0 * bounded(obs).sum()).backward()
+    opt.step()
+  with torch.no_grad():
+    x = torch.atanh(bounded(obs).clamp(-1 + 1e-6, 1 - 1e-6))
+  assert 1.5 < x.abs().min() and x.abs().max() < 2.3
+
+
+def test_the_pull_back_stays_out_of_rollouts_and_export():
+  actor = _actor(mean_bound=2.0)
+  _saturate(actor)
+  obs = _obs()
+  with torch.inference_mode():  # a rollout: no autograd node, the plain tanh
+    mean = actor(obs)
+  actor.eval()
+  out = actor(obs)
+  assert out.grad_fn is not None and "PullBack" not in type(out.grad_fn.next_functions[0][0]).__name__
+  flat = torch.cat([obs[g] for g in GROUPS], dim=-1)
+  torch.testing.assert_close(actor.as_onnx()(flat), mean)
+
+
+@pytest.mark.parametrize("bound, coef", [(0.0, 1.0), (2.0, 0.0), (-1.0, 1.0)])
+def test_a_pull_back_that_is_not_positive_is_refused_in_one_line(bound, coef):
+  with pytest.raises(ValueError, match="agent.actor.mean_bound"):
+    PpoRunnerCfg(actor=CoordinatedActorCfg(mean_bound=bound, mean_bound_coef=coef)).to_rsl_rl()

@@ -9,6 +9,14 @@ An rsl-rl MLPModel whose `mlp` is this network: the observation groups are conca
 normalized as for any MLPModel, each head reads the normalized columns of its groups, and the
 Gaussian distribution (initial std 0.22) samples around the tanh mean. Export (ONNX, JIT) works
 as for an MLPModel, because the network takes the one normalized vector.
+
+A mean on tanh's bound gets no gradient back through tanh (its slope is below 0.02 past |x| = 2.65),
+so PPO cannot bring it back once it is there. With `mean_bound` set, the update also descends the
+penalty  mean_bound_coef * 1/2 sum_j relu(|x_j| - mean_bound)^2  (per sample, averaged over the
+batch) on the pre-tanh outputs x: a mean past the bound is pulled back to where tanh has a slope
+again (tanh(2) = 0.964), and the forward pass is unchanged. The penalty enters through the backward
+pass of the actor's output (`_PullBack`), so rsl-rl's PPO update runs as it is; it acts where a loss is
+back-propagated through the actor in training mode, never in a rollout (no gradients) or an export (eval).
 """
 
 from __future__ import annotations
@@ -24,10 +32,33 @@ from rsl_rl.utils import resolve_nn_activation
 from coordex.utils.obs_layout import group_columns
 
 
+class _PullBack(torch.autograd.Function):
+  """Identity forward; backward adds the gradient of coef * 1/2 sum_j relu(|x_j| - bound)^2, batch-averaged."""
+
+  @staticmethod
+  def forward(ctx, x: torch.Tensor, bound: float, coef: float) -> torch.Tensor:
+    ctx.save_for_backward(x)
+    ctx.bound, ctx.coef = bound, coef
+    return x.view_as(x)
+
+  @staticmethod
+  def backward(ctx, grad: torch.Tensor):
+    (x,) = ctx.saved_tensors
+    rows = max(1, x.numel() // x.shape[-1])
+    excess = (x.abs() - ctx.bound).clamp(min=0.0) * x.sign()
+    return grad + (ctx.coef / rows) * excess, None, None
+
+
 class CoordinatedNet(nn.Module):
   def __init__(self, obs_dim: int, body_columns: torch.Tensor, hand_columns: torch.Tensor, body_dim: int, hand_dim: int,
-               trunk_dims: tuple[int, ...], head_dims: tuple[int, ...], activation: str):
+               trunk_dims: tuple[int, ...], head_dims: tuple[int, ...], activation: str,
+               mean_bound: float | None = None, mean_bound_coef: float = 1.0):
     super().__init__()
+    if mean_bound is not None and not (mean_bound > 0.0 and mean_bound_coef > 0.0):
+      raise ValueError(f"mean_bound={mean_bound}, mean_bound_coef={mean_bound_coef}: both must be > 0 "
+                       "(mean_bound=None turns the pull-back off)")
+    self.mean_bound = -1.0 if mean_bound is None else float(mean_bound)  # -1: off
+    self.mean_bound_coef = float(mean_bound_coef)
     self.register_buffer("body_columns", body_columns)
     self.register_buffer("hand_columns", hand_columns)
     self.trunk = nn.Sequential(MLP(obs_dim, trunk_dims[-1], trunk_dims[:-1], activation), resolve_nn_activation(activation))
@@ -38,7 +69,10 @@ class CoordinatedNet(nn.Module):
     c = self.trunk(x)
     body = self.body_head(torch.cat([c, x[..., self.body_columns]], dim=-1))
     hand = self.hand_head(torch.cat([c, x[..., self.hand_columns]], dim=-1))
-    return torch.tanh(torch.cat([body, hand], dim=-1))
+    pre = torch.cat([body, hand], dim=-1)
+    if self.mean_bound > 0.0 and self.training and torch.is_grad_enabled():
+      pre = _PullBack.apply(pre, self.mean_bound, self.mean_bound_coef)
+    return torch.tanh(pre)
 
 
 class CoordinatedActor(MLPModel):
@@ -56,6 +90,8 @@ class CoordinatedActor(MLPModel):
     activation: str = "elu",
     obs_normalization: bool = True,
     distribution_cfg: dict | None = None,
+    mean_bound: float | None = None,
+    mean_bound_coef: float = 1.0,
   ) -> None:
     if not 0 < body_dim < output_dim:
       raise ValueError(f"body_dim={body_dim} must leave the hand part of the {output_dim} actions non-empty")
@@ -72,4 +108,5 @@ class CoordinatedActor(MLPModel):
     if missing:
       raise ValueError(f"head groups {missing} are not among the {obs_set} observation groups {groups}")
     self.mlp = CoordinatedNet(self.obs_dim, group_columns(obs, groups, body_groups), group_columns(obs, groups, hand_groups),
-                              body_dim, output_dim - body_dim, tuple(trunk_dims), tuple(head_dims), activation)
+                              body_dim, output_dim - body_dim, tuple(trunk_dims), tuple(head_dims), activation,
+                              mean_bound, mean_bound_coef)

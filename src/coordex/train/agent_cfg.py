@@ -89,6 +89,9 @@ def _check_model(key: str, cfg: Any) -> None:
   for name in ("body_dim", "latent_dim"):
     if hasattr(cfg, name):
       _check_count(f"{key}.{name}", getattr(cfg, name))
+  if getattr(cfg, "mean_bound", None) is not None:  # the coordinated actor's pull-back (None: off)
+    _check_positive(f"{key}.mean_bound", cfg.mean_bound)
+    _check_positive(f"{key}.mean_bound_coef", cfg.mean_bound_coef)
 
 
 def _check_runner(cfg: Any) -> None:
@@ -325,3 +328,7 @@ class CoordinatedActorCfg:
   head_dims: tuple[int, ...] = (256, 128)
   activation: str = "elu"
   obs_normalization: bool = True
+  mean_bound: float | None = None
+  """Pre-tanh magnitude past which the update pulls a mean back (2.0: tanh 0.964); None, the paper's actor, off."""
+  mean_bound_coef: float = 1.0
+  """Weight of the pull-back penalty 1/2 sum_j relu(|x_j| - mean_bound)^2 (per sample, batch-averaged)."""
