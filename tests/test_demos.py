@@ -56,8 +56,13 @@ def test_fixed_seed_walkgrab_demonstration_succeeds(tmp_path):
   # Consecutive frames are one control step apart: positions move by velocity * dt.
   step = np.diff(robot.pos, axis=0) * clip.fps
   assert np.abs(step - 0.5 * (robot.lin_vel[1:] + robot.lin_vel[:-1])).mean() < 0.05
-  summary = json.loads((tmp_path / "report.json").read_text())["summary"]
+  text = (tmp_path / "report.json").read_text()
+  report = json.loads(text)
+  summary = report["summary"]
   assert summary["attempts"] == ATTEMPTS and 1 <= summary["clips"] == sum(1 for f in tmp_path.glob("*.npz"))
+  # One attempt a line, each line the whole attempt.
+  lines = [line.strip().rstrip(",") for line in text.splitlines() if line.strip().startswith('{"attempt"')]
+  assert [json.loads(line) for line in lines] == report["attempts"] and len(lines) == ATTEMPTS
 
 
 def test_the_dex3_side_grasp_puts_the_bottle_where_its_power_grasp_holds_it_with_the_wuji_wrist_pose():

@@ -158,9 +158,15 @@ def record(
   if progress:
     print(file=sys.stderr)
   report = RecordReport(task, seed, fps, results)
-  (out_dir / "report.json").write_text(json.dumps(
-    {"summary": report.summary(), "attempts": [a.__dict__ for a in results]}, indent=2))
+  (out_dir / "report.json").write_text(report_json(report.summary(), [a.__dict__ for a in results]))
   return report
+
+
+def report_json(summary: dict, attempts: list[dict]) -> str:
+  """The report as JSON: the summary indented, then one attempt a line (a hundred attempts stay readable)."""
+  lines = ",\n    ".join(json.dumps(a) for a in attempts)
+  head = json.dumps(summary, indent=2).replace("\n", "\n  ")
+  return f'{{\n  "summary": {head},\n  "attempts": [\n    {lines}\n  ]\n}}\n'
 
 
 def _finish(env, settings: DemoSettings, task: str, seed: int, attempt: int, w: int, operator: Operator,
