@@ -1,5 +1,6 @@
 """The coordinated residual actor: tanh-bounded means, each head fed its own groups, the initial
-std, export equal to the model, and head groups that do not exist refused."""
+std, export equal to the model, head groups that do not exist refused, and the optional pull-back of
+saturated means (its gradient, where it acts, its settings checked)."""
 
 from __future__ import annotations
 
@@ -91,20 +92,34 @@ def test_the_pull_back_moves_a_saturated_mean_off_the_bound_and_leaves_the_forwa
   assert 1.5 < x.abs().min() and x.abs().max() < 2.3
 
 
-def test_the_pull_back_stays_out_of_rollouts_and_export():
+def test_the_pull_back_acts_in_training_updates_only(monkeypatch):
+  from coordex.policies import coordinated_actor
+  from coordex.train.export import onnx_module
+
   actor = _actor(mean_bound=2.0)
-  _saturate(actor)
   obs = _obs()
-  with torch.inference_mode():  # a rollout: no autograd node, the plain tanh
-    mean = actor(obs)
+  node = actor(obs).grad_fn.next_functions[0][0]  # tanh's input: the pull-back's node in training
+  assert type(node).__name__ == "_PullBackBackward"
+
+  def refuse(*args):
+    raise AssertionError("the pull-back ran outside a training update")
+
+  monkeypatch.setattr(coordinated_actor._PullBack, "apply", refuse)
+  with torch.inference_mode():  # a rollout
+    actor(obs)
+  actor.train()
+  exported = onnx_module(actor)  # the ONNX export's module, from an actor still in training mode
+  assert not exported.mlp.training
+  exported(torch.cat([obs[g] for g in GROUPS], dim=-1))
   actor.eval()
-  out = actor(obs)
-  assert out.grad_fn is not None and "PullBack" not in type(out.grad_fn.next_functions[0][0]).__name__
-  flat = torch.cat([obs[g] for g in GROUPS], dim=-1)
-  torch.testing.assert_close(actor.as_onnx()(flat), mean)
+  actor(obs)
+  actor.train()
+  with pytest.raises(AssertionError, match="outside a training update"):  # the positive control
+    actor(obs)
 
 
-@pytest.mark.parametrize("bound, coef", [(0.0, 1.0), (2.0, 0.0), (-1.0, 1.0)])
-def test_a_pull_back_that_is_not_positive_is_refused_in_one_line(bound, coef):
-  with pytest.raises(ValueError, match="agent.actor.mean_bound"):
-    PpoRunnerCfg(actor=CoordinatedActorCfg(mean_bound=bound, mean_bound_coef=coef)).to_rsl_rl()
+@pytest.mark.parametrize("bound, coef, key", [(0.0, 1.0, "mean_bound"), (2.0, 0.0, "mean_bound_coef"),
+                                             (-1.0, 1.0, "mean_bound"), (None, -3.0, "mean_bound_coef")])
+def test_a_pull_back_that_is_not_positive_is_refused_in_one_line(bound, coef, key):
+  with pytest.raises(ValueError, match=rf"^agent\.actor\.{key}=[^\n]*above 0$"):
+    PpoRunnerCfg(actor=CoordinatedActorCfg(mean_bound=bound, mean_bound_coef=coef))

@@ -164,9 +164,9 @@ def record(
 
 def report_json(summary: dict, attempts: list[dict]) -> str:
   """The report as JSON: the summary indented, then one attempt a line (a hundred attempts stay readable)."""
-  lines = ",\n    ".join(json.dumps(a) for a in attempts)
   head = json.dumps(summary, indent=2).replace("\n", "\n  ")
-  return f'{{\n  "summary": {head},\n  "attempts": [\n    {lines}\n  ]\n}}\n'
+  body = "[\n    " + ",\n    ".join(json.dumps(a) for a in attempts) + "\n  ]" if attempts else "[]"
+  return f'{{\n  "summary": {head},\n  "attempts": {body}\n}}\n'
 
 
 def _finish(env, settings: DemoSettings, task: str, seed: int, attempt: int, w: int, operator: Operator,

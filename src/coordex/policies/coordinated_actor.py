@@ -7,14 +7,16 @@ the policy observes, then a body head and a hand head that also see their own pa
 
 An rsl-rl MLPModel whose `mlp` is this network: the observation groups are concatenated and
 normalized as for any MLPModel, each head reads the normalized columns of its groups, and the
-Gaussian distribution (initial std 0.22) samples around the tanh mean. Export (ONNX, JIT) works
+Gaussian distribution (initial std 0.22) samples around the tanh mean. ONNX export works
 as for an MLPModel, because the network takes the one normalized vector.
 
 A mean on tanh's bound gets no gradient back through tanh (its slope is below 0.02 past |x| = 2.65),
 so PPO cannot bring it back once it is there. With `mean_bound` set, the update also descends the
 penalty  mean_bound_coef * 1/2 sum_j relu(|x_j| - mean_bound)^2  (per sample, averaged over the
 batch) on the pre-tanh outputs x: a mean past the bound is pulled back to where tanh has a slope
-again (tanh(2) = 0.964), and the forward pass is unchanged. The penalty enters through the backward
+again (tanh(2) = 0.964), and the forward pass is unchanged. Its gradient counts toward PPO's
+max_grad_norm like the rest of the loss: where many means lie far past the bound, the clipped step is
+mostly the pull-back's until they are back. The penalty enters through the backward
 pass of the actor's output (`_PullBack`), so rsl-rl's PPO update runs as it is; it acts where a loss is
 back-propagated through the actor in training mode, never in a rollout (no gradients) or an export (eval).
 """
@@ -33,7 +35,8 @@ from coordex.utils.obs_layout import group_columns
 
 
 class _PullBack(torch.autograd.Function):
-  """Identity forward; backward adds the gradient of coef * 1/2 sum_j relu(|x_j| - bound)^2, batch-averaged."""
+  """Identity forward; backward adds the gradient of coef * 1/2 sum_j relu(|x_j| - bound)^2 (j the last
+  dimension), averaged over all leading dimensions."""
 
   @staticmethod
   def forward(ctx, x: torch.Tensor, bound: float, coef: float) -> torch.Tensor:

@@ -89,9 +89,10 @@ def _check_model(key: str, cfg: Any) -> None:
   for name in ("body_dim", "latent_dim"):
     if hasattr(cfg, name):
       _check_count(f"{key}.{name}", getattr(cfg, name))
-  if getattr(cfg, "mean_bound", None) is not None:  # the coordinated actor's pull-back (None: off)
-    _check_positive(f"{key}.mean_bound", cfg.mean_bound)
+  if hasattr(cfg, "mean_bound_coef"):  # the coordinated actor's pull-back (mean_bound None: off)
     _check_positive(f"{key}.mean_bound_coef", cfg.mean_bound_coef)
+    if cfg.mean_bound is not None:
+      _check_positive(f"{key}.mean_bound", cfg.mean_bound)
 
 
 def _check_runner(cfg: Any) -> None:
