@@ -15,8 +15,9 @@ so PPO cannot bring it back once it is there. With `mean_bound` set, the update 
 penalty  mean_bound_coef * 1/2 sum_j relu(|x_j| - mean_bound)^2  (per sample, averaged over the
 batch) on the pre-tanh outputs x: a mean past the bound is pulled back to where tanh has a slope
 again (tanh(2) = 0.964), and the forward pass is unchanged. Its gradient counts toward PPO's
-max_grad_norm like the rest of the loss: where many means lie far past the bound, the clipped step is
-mostly the pull-back's until they are back. The penalty enters through the backward
+max_grad_norm like the rest of the loss: from WalkGrab's shipped iteration 829 (a quarter of its body
+means past 2), the actor's gradient norm was 212 with coef 1 against PPO's own 12 (docs/walkgrab.md),
+so the clipped steps are the pull-back's until the means are back; a smaller coef shares them. The penalty enters through the backward
 pass of the actor's output (`_PullBack`), so rsl-rl's PPO update runs as it is; it acts where a loss is
 back-propagated through the actor in training mode, never in a rollout (no gradients) or an export (eval).
 """
