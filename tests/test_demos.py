@@ -112,7 +112,8 @@ def test_a_report_reads_back_as_written_one_attempt_a_line(count):
   from coordex.motion.recorder import report_json
 
   summary = {"task": "WalkGrab", "attempts": count, "success_rate": 2 / 3}
-  attempts = [{"attempt": i, "reason": "cube dropped\nin lift", "meta": {"x": [0.1, i], "name": "ü"}} for i in range(count)]
+  attempts = [{"attempt": i, "reason": "cube dropped\nin lift", "meta": {"x": [0.1, i], "name": "ü"}}
+              for i in range(count)]
   text = report_json(summary, attempts)
   assert json.loads(text) == {"summary": summary, "attempts": attempts}
   assert sum(line.lstrip().startswith('{"attempt"') for line in text.splitlines()) == count

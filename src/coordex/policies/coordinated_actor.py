@@ -17,9 +17,11 @@ batch) on the pre-tanh outputs x: a mean past the bound is pulled back to where 
 again (tanh(2) = 0.964), and the forward pass is unchanged. Its gradient counts toward PPO's
 max_grad_norm like the rest of the loss: from WalkGrab's shipped iteration 829 (a quarter of its body
 means past 2), the actor's gradient norm was 212 with coef 1 against PPO's own 12 (docs/walkgrab.md),
-so the clipped steps are the pull-back's until the means are back; a smaller coef shares them. The penalty enters through the backward
-pass of the actor's output (`_PullBack`), so rsl-rl's PPO update runs as it is; it acts where a loss is
-back-propagated through the actor in training mode, never in a rollout (no gradients) or an export (eval).
+so the clipped steps are the pull-back's until the means are back; a smaller coef shares them.
+
+The penalty enters through the backward pass of the actor's output (`_PullBack`), so rsl-rl's PPO
+update runs as it is; it acts where a loss is back-propagated through the actor in training mode,
+never in a rollout (no gradients) or an export (eval).
 """
 
 from __future__ import annotations
@@ -58,11 +60,11 @@ class CoordinatedNet(nn.Module):
                trunk_dims: tuple[int, ...], head_dims: tuple[int, ...], activation: str,
                mean_bound: float | None = None, mean_bound_coef: float = 1.0):
     super().__init__()
-    if mean_bound is not None and not (mean_bound > 0.0 and mean_bound_coef > 0.0):
+    if not mean_bound_coef > 0.0 or (mean_bound is not None and not mean_bound > 0.0):
       raise ValueError(f"mean_bound={mean_bound}, mean_bound_coef={mean_bound_coef}: both must be > 0 "
                        "(mean_bound=None turns the pull-back off)")
-    self.mean_bound = -1.0 if mean_bound is None else float(mean_bound)  # -1: off
-    self.mean_bound_coef = float(mean_bound_coef)
+    self.mean_bound = mean_bound
+    self.mean_bound_coef = mean_bound_coef
     self.register_buffer("body_columns", body_columns)
     self.register_buffer("hand_columns", hand_columns)
     self.trunk = nn.Sequential(MLP(obs_dim, trunk_dims[-1], trunk_dims[:-1], activation), resolve_nn_activation(activation))
@@ -74,7 +76,7 @@ class CoordinatedNet(nn.Module):
     body = self.body_head(torch.cat([c, x[..., self.body_columns]], dim=-1))
     hand = self.hand_head(torch.cat([c, x[..., self.hand_columns]], dim=-1))
     pre = torch.cat([body, hand], dim=-1)
-    if self.mean_bound > 0.0 and self.training and torch.is_grad_enabled():
+    if self.mean_bound is not None and self.training and torch.is_grad_enabled():
       pre = _PullBack.apply(pre, self.mean_bound, self.mean_bound_coef)
     return torch.tanh(pre)
 
