@@ -89,6 +89,31 @@ def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):
   assert "failure rate" in out and "return by reward term" in out
 
 
+def test_an_evaluation_time_budget_reports_the_episodes_that_ended_and_says_so(tmp_path: Path, capsys, monkeypatch):
+  from types import SimpleNamespace
+
+  from coordex.cli import eval as eval_cli
+  from coordex.train import evaluate as evaluate_module
+
+  train_cli.main(["task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=1", "onnx=false", *FAST])
+  run = _run_dir(tmp_path)
+  # One second per look at the clock, two looks per step (the budget, the progress line): 5 min is about
+  # 150 steps, past two 1 s episodes of 60 steps.
+  clock = iter(range(10**6))
+  monkeypatch.setattr(evaluate_module, "time", SimpleNamespace(monotonic=lambda: float(next(clock))))
+  out_json = tmp_path / "eval.json"
+  eval_cli.main([f"checkpoint={run}", "episodes=100000", "max_minutes=5", f"json={out_json}",
+                 "episode_length_s=1.0"])
+  result = json.loads(out_json.read_text())
+  assert result["time_limited"] is True and result["requested"] == 100000
+  assert 16 <= result["episodes"] < 1000  # 8 worlds, at least two episodes each
+  assert f"ran out after {result['episodes']} of the 100000 episodes" in capsys.readouterr().out
+  eval_cli.main([f"checkpoint={run}", "episodes=8", "max_minutes=5", f"json={out_json}", "episode_length_s=1.0"])
+  result = json.loads(out_json.read_text())
+  assert result["time_limited"] is False and result["episodes"] >= 8
+  assert "ran out" not in capsys.readouterr().out
+
+
 def test_a_time_budget_ends_the_slice_with_a_checkpoint_to_resume_from(tmp_path: Path, capsys):
   train_cli.main([
     "task=Cartpole", f"log_root={tmp_path}", "agent.max_iterations=100000", "max_minutes=0.05", "onnx=false", *FAST,

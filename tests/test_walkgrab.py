@@ -276,6 +276,12 @@ def test_train_then_evaluate_reports_the_papers_metrics_and_the_velocity_profile
   assert sum(profile["count"][:2]) > 0  # 2.7-3.0 m behind the bottle at the start
   plot_profile(profile, str(tmp_path / "velocity.png"))
   assert (tmp_path / "velocity.png").stat().st_size > 1000
+  # an evaluation's json, drawn later (a GPU machine may lack matplotlib): the same image
+  from coordex.cli import eval as eval_cli
+
+  (tmp_path / "eval.json").write_text(json.dumps(result.to_dict()))
+  eval_cli.main([f"plots_from={tmp_path / 'eval.json'}", f"plots={tmp_path / 'later'}"])
+  assert (tmp_path / "later" / "velocity.png").read_bytes() == (tmp_path / "velocity.png").read_bytes()
 
   # The run's ONNX is the whole chain: from the actor's observations (without the prior means, which
   # it computes) to the residuals and both terms' joint targets, as the env's latent terms decode them.

@@ -51,15 +51,24 @@ class EvalResult:
   clips: dict[str, dict] = field(default_factory=dict)
   """For a motion-tracking task, by clip file name: {"episodes": ended episodes that tracked it, "completion":
   the share of them not ended by a failure (None for a clip no episode tracked)}."""
+  requested: int | None = None
+  """The episodes asked for; fewer ended when the time budget ran out first (`time_limited`)."""
+  time_limited: bool = False
+  """True when max_seconds passed before `requested` episodes had ended: the result covers those that had."""
 
   def to_dict(self) -> dict:
     return asdict(self)
 
 
 def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes: int,
-             max_steps: int | None = None, progress_every_s: float | None = None) -> EvalResult:
-  """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps).
-  With progress_every_s, a line on stderr says how many have ended, at most that often.
+             max_steps: int | None = None, progress_every_s: float | None = None,
+             max_seconds: float | None = None) -> EvalResult:
+  """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps, or
+  max_seconds of wall clock from the first step: then the result covers the episodes that ended by then,
+  and says so). With progress_every_s, a line on stderr says how many have ended, at most that often.
+  Either way the episodes counted are the first to end, so a stop before the requested count weighs short
+  episodes (falls, early successes) a little more than the full count would: the count's own stop does
+  the same over its last episodes.
 
   Without a checkpoint every action is zero: the home pose for joint-position actions, the prior
   mean for a frozen-prior latent action (what a prior does on its own). The task's `eval_overrides`
@@ -88,8 +97,12 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
     clip_failures = torch.zeros_like(clip_episodes)
   obs = vec_env.get_observations()
   started = last_report = time.monotonic()
+  time_limited = False
   with torch.inference_mode():
     for step in range(max_steps):
+      if max_seconds is not None and time.monotonic() - started >= max_seconds:
+        time_limited = True
+        break
       if progress_every_s is not None and time.monotonic() - last_report >= progress_every_s:
         last_report = time.monotonic()
         print(f"evaluating: {len(returns)}/{episodes} episodes ended after {step} steps "
@@ -120,6 +133,8 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
       if len(returns) >= episodes:
         break
   n = len(returns)
+  if n == 0 and time_limited:
+    raise RuntimeError(f"no episode ended within the time budget of {max_seconds / 60:.2f} min; raise max_minutes")
   if n == 0:
     raise RuntimeError(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
   metrics = {k.removeprefix("Metrics/"): total / n for k, total in weighted.items() if k.startswith("Metrics/")}
@@ -137,6 +152,7 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
                   if k.startswith("Episode_Termination/")},
     profiles=profiles.results(),
     clips={} if motion is None else _clip_completion(motion, clip_episodes, clip_failures),
+    requested=episodes, time_limited=time_limited,
   )
 
 
