@@ -59,12 +59,19 @@ def _snapshot(env: ManagerBasedRlEnv) -> dict[str, int]:
   return out
 
 
-@pytest.mark.parametrize("task", [
-  "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "HandGraspTracking", "BodyPrior", "HandPrior", "WalkGrab",
-  "WalkGrabAllJoint", "WalkGrabMonolithic", "WalkPickTurn", "OpenFridge",
+# Demonstration starts with the reverse curriculum, whose window moves on every block of two episodes.
+CLIP_CURRICULUM = ("events.demo_start.share=0.5", "events.demo_start.advance_s=0.5",
+                   "events.demo_start.advance_episodes=2", "events.demo_start.advance_success=0.01")
+
+
+@pytest.mark.parametrize(("task", "extra"), [
+  *[pytest.param(task, (), id=task) for task in (
+    "G1Velocity", "G1WujiVelocity", "BodyTracking", "HandTracking", "HandGraspTracking", "BodyPrior", "HandPrior",
+    "WalkGrab", "WalkGrabAllJoint", "WalkGrabMonolithic", "WalkPickTurn", "OpenFridge")],
+  pytest.param("WalkGrab", CLIP_CURRICULUM, id="WalkGrab-clip-curriculum"),
 ])
-def test_the_captured_step_reads_nothing_on_the_host_and_keeps_its_state_in_place(task, tiny_priors, hand_clips):
-  overrides = [f"scene.num_envs={NUM_ENVS}", "device=cpu", "episode_length_s=0.15"]
+def test_the_captured_step_reads_nothing_on_the_host_and_keeps_its_state_in_place(task, extra, tiny_priors, hand_clips):
+  overrides = [f"scene.num_envs={NUM_ENVS}", "device=cpu", "episode_length_s=0.15", *extra]
   cfg = make_task_cfg(task)
   if task in ("HandTracking", "HandGraspTracking", "HandPrior"):
     overrides.append(f"commands.motion.motions={hand_clips}")

@@ -16,6 +16,7 @@ def _report(iteration: int, steps: int, reward: float) -> str:
     f"                            Total steps: {steps} ",
     f"                            Mean reward: {reward}",
     "                     Metrics/success: 0.5000",
+    "    Curriculum/clip_window_from_s: 7.5000",
     "                         Iteration time: 1.90s",
   ])
 
@@ -44,7 +45,7 @@ def test_one_run_reads_each_iteration_once():
   rows = parse(_log((range(0, 5), 1.0)))
   assert [r["iteration"] for r in rows] == [0, 1, 2, 3, 4]
   assert [r["total_steps"] for r in rows] == [100, 200, 300, 400, 500]
-  assert rows[-1]["success"] == 0.5 and rows[-1]["iteration_s"] == 1.9
+  assert rows[-1]["success"] == 0.5 and rows[-1]["iteration_s"] == 1.9 and rows[-1]["clip_window_from_s"] == 7.5
 
 
 def test_a_resume_from_an_earlier_checkpoint_replaces_the_iterations_after_it():

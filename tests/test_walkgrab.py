@@ -161,6 +161,64 @@ def test_demonstration_starts_write_recorded_frames_of_their_window_and_evaluati
     apply_overrides(cfg, ["events.demo_start.share=1.5"])
 
 
+def _starts_before_end(env, term, clip_first_frame: bool = False) -> torch.Tensor:
+  """Seconds before its clip's end of the frame each world was started from (matched by its joints); with
+  clip_first_frame, those of its clip's first frame instead."""
+  lib = term.lib
+  q = env.sim.qpos[:, env.scene["robot"].joint_qpos_adr]
+  rows = torch.cdist(q.double(), lib.joint_pos.double()).argmin(dim=1)
+  clip = torch.searchsorted(lib.clip_start, rows, right=True) - 1
+  frame = torch.zeros_like(rows) if clip_first_frame else rows - lib.clip_start[clip]
+  return (lib.clip_length[clip] - 1 - frame).float() / 60.0
+
+
+def test_the_reverse_curriculum_moves_the_window_back_after_a_block_that_succeeded(tiny_priors):
+  cfg = apply_overrides(make_task_cfg("WalkGrab"), _overrides(tiny_priors, num_envs=4) + [
+    "events.demo_start.share=1.0", "events.demo_start.window_s=[1.0,0.5]", "events.demo_start.advance_s=0.5",
+    "events.demo_start.advance_episodes=6", "events.demo_start.advance_success=0.5"])
+  env = ManagerBasedRlEnv(cfg)
+  term = next(t for t in env.event_manager.terms["reset"] if t.name == "demo_start")._instance
+  success = env.metrics_manager.sums["success"]
+  success.fill_(1.0)
+  env.reset()  # episodes of no step (as the construction's resets) are not counted
+  assert int(term.shift) == 0 and bool(term.from_clip.all()) and float(term.block[0]) == 0.0
+  before = _starts_before_end(env, term)
+  assert bool(((before >= 0.5 - 1e-6) & (before <= 1.0 + 1e-6)).all()), before
+
+  def reset(wins: list[float]) -> dict:  # the four episodes ran some steps and end now, these won
+    success.copy_(torch.tensor(wins))
+    env.episode_length_buf.fill_(10)
+    _, extras = env.reset()
+    return {k.removeprefix("Curriculum/clip_window_"): float(v) for k, v in extras["log"].items()
+            if k.startswith("Curriculum/")}
+
+  # 4 episodes end, 3 succeeded: the block (6) is not full, the window stays.
+  assert reset([1.0, 1.0, 1.0, 0.0]) == pytest.approx({"from_s": 1.0, "to_s": 0.5, "success": float("nan")},
+                                                     nan_ok=True)
+  # 4 more, 1 succeeded: the block of 8 is full at 4 / 8 >= 0.5, so the window moves 0.5 s back.
+  assert reset([0.0, 0.0, 1.0, 0.0]) == pytest.approx({"from_s": 1.5, "to_s": 1.0, "success": 0.5})
+  moved = _starts_before_end(env, term)
+  assert bool(((moved >= 1.0 - 1e-6) & (moved <= 1.5 + 1e-6)).all()), moved
+  # A block below the rate leaves it where it is; default starts are not counted.
+  term.from_clip[:2] = False
+  assert reset([1.0, 1.0, 0.0, 0.0]) == pytest.approx({"from_s": 1.5, "to_s": 1.0, "success": 0.5})
+  assert float(term.block[0]) == 2.0  # only the two clip-started episodes
+  assert reset([0.0, 0.0, 0.0, 0.0]) == pytest.approx({"from_s": 1.5, "to_s": 1.0, "success": 0.0})
+  # It stops at the clips' first frames (the longest clip's, the window's end): then every start is one.
+  term.step = 10**6
+  reset([1.0] * 4)
+  assert reset([1.0] * 4)["to_s"] == pytest.approx(float(term.lib.clip_length.max() - 1) / 60)
+  assert torch.equal(_starts_before_end(env, term), _starts_before_end(env, term, clip_first_frame=True))
+  for bad, message in (("advance_s=-1", "advance_s=-1.0 must be a finite number"),
+                       ("advance_success=0", "advance_success=0.0 must be a success rate"),
+                       ("advance_episodes=0", "advance_episodes=0 must be at least 1")):
+    with pytest.raises(ValueError, match=message):
+      apply_overrides(cfg, [f"events.demo_start.{bad}"])
+  cfg_bad = apply_overrides(cfg, ["events.demo_start.success_metric=succes"])
+  with pytest.raises(ValueError, match="success_metric='succes' is not a metric of the task"):
+    ManagerBasedRlEnv(cfg_bad).reset()
+
+
 def test_holding_the_bottle_at_its_spot_is_not_yet_success(env):
   """The success line is 0.5 m past the bottle's spot: a robot that grasps and stops there has not succeeded."""
   clip = load_clip(CLIP)

@@ -69,7 +69,8 @@ def main(argv: list[str] | None = None) -> None:
   print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  success rate {success}  "
         f"mean return {result.mean_return:.3f}  mean length {result.mean_length_s:.2f} s")
   if result.time_limited:
-    print(f"  the time budget of {max_minutes} min ran out after {result.episodes} of the {episodes} episodes asked for")
+    print(f"  the time budget of {max_minutes} min ran out after {result.episodes} of the {episodes} episodes "
+          "asked for")
   for key, value in result.terminations.items():
     print(f"  ended by {key:<31} {value:.4f}")
   for key, value in result.metrics.items():

@@ -77,11 +77,13 @@ class EventManager:
     for t in self.terms[mode]:
       t(self._env, env_ids)
 
-  def reset(self, env_ids: torch.Tensor) -> dict[str, float]:
+  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Reset the class terms; a term's reset may return logs (e.g. a curriculum's state), merged here."""
+    log: dict[str, torch.Tensor] = {}
     for mode in MODES:
       for t in self.terms[mode]:
-        t.reset(env_ids)
-    return {}
+        log.update(t.reset(env_ids) or {})
+    return log
 
   def describe(self) -> str:
     rows = [f"  {t.name:<32} {mode}" for mode in MODES for t in self.terms[mode]]

@@ -72,6 +72,8 @@ class ResolvedTerm:
   def __call__(self, env: Any, *args: Any) -> Any:
     return self._call(env, *args, **self.cfg.params)
 
-  def reset(self, env_ids: Any) -> None:
+  def reset(self, env_ids: Any) -> Any:
+    """The class term's reset (what it returns, e.g. logs), if it has one."""
     if self._instance is not None and hasattr(self._instance, "reset"):
-      self._instance.reset(env_ids)
+      return self._instance.reset(env_ids)
+    return None

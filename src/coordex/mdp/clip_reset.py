@@ -11,12 +11,24 @@ uniformly drawn clip; the others keep the default reset. It is DeepMimic's refer
 initialisation from demonstrations (VIRAL's RSI, of which the paper's NoDemoRSI is the
 demonstration-free variant): a task whose policy has never found the grasp starts some episodes
 with the hand already closing on the object, so that the value of a grasp is learned before the
-policy can reach one from the start. Everything is tensor code without host reads, so that it can run
-inside the captured resets on CUDA (tests/test_env_capture.py compares it with the eager reset there).
+policy can reach one from the start.
+
+With `advance_s` > 0 the window is a reverse curriculum (Florensa et al. 2017, "Reverse Curriculum
+Generation"): the episodes that started from a clip are counted in blocks of `advance_episodes`; when
+at least `advance_success` of a block succeeded (a 0/1 metric of the task, read as the episode ends),
+the window moves `advance_s` earlier in every clip, toward the approach, until it reaches the clips'
+first frames. A policy that completes the task from the grasp is thus started a little further back
+each time it masters where it starts. The window's position and the last block's success rate are
+logged (`Curriculum/clip_window_from_s`, `_to_s`, `_success`); a resumed run starts from `window_s` again,
+so give it the logged window to carry on from there.
+
+Everything is tensor code without host reads, so that it can run inside the captured resets on CUDA
+(tests/test_env_capture.py compares it with the eager reset there).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -80,24 +92,73 @@ class ResetFromClips:
     self.lib: MotionLibrary | None = None
     if cfg.share == 0.0:
       return
-    fps = round(1.0 / env.step_dt)
+    self.fps = fps = round(1.0 / env.step_dt)
     self.lib = MotionLibrary(cfg.clips, env.scene, (), fps=fps, device=env.device, objects=tuple(cfg.objects))
-    last = self.lib.clip_length - 1
-    if cfg.window_s is None:
-      self.first, self.last = torch.zeros_like(last), last
-    else:
-      self.first = (last - round(cfg.window_s[0] * fps)).clamp(min=0)
-      self.last = (last - round(cfg.window_s[1] * fps)).clamp(min=0)
+    self.final = self.lib.clip_length - 1
+    """Each clip's last frame."""
+    window = (float(self.final.max()) / fps, 0.0) if cfg.window_s is None else cfg.window_s
+    self.window = (round(window[0] * fps), round(window[1] * fps))
+    """The window's (from, to) in frames before a clip's last frame, before any advance."""
+    self.shift = torch.zeros((), dtype=torch.long, device=env.device)
+    """How many frames the reverse curriculum has moved the window toward the clips' start."""
+    self.step = round(cfg.advance_s * fps)
+    self.max_shift = max(int(self.final.max()) - self.window[1], 0)
+    self.from_clip = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+    """Per world: its current episode started from a clip."""
+    self.block = torch.zeros(2, device=env.device)
+    """Clip-started episodes that ended in the current block, and how many of them succeeded."""
+    self.last_success = torch.full((), float("nan"), device=env.device)
+    """The success rate of the last full block (nan before the first)."""
+
+  @property
+  def advancing(self) -> bool:
+    return self.lib is not None and self.step > 0
+
+  def frame_range(self) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per clip, the first and last frame starts are drawn from (the window, moved by the curriculum)."""
+    first = (self.final - self.window[0] - self.shift).clamp(min=0)
+    last = (self.final - self.window[1] - self.shift).clamp(min=0)
+    return first, last
+
+  def _count_outcomes(self, env: Any, env_ids: torch.Tensor) -> None:
+    """Score the ending episodes that started from a clip; move the window when a full block did well."""
+    sums = env.metrics_manager.sums
+    if self.cfg.success_metric not in sums:
+      raise ValueError(f"ResetFromClipsCfg: success_metric={self.cfg.success_metric!r} is not a metric of the task; "
+                       f"metrics: {sorted(sums)}")
+    # Only episodes that ran: the env's construction resets every world before any step.
+    ended = self.from_clip[env_ids] & (env.episode_length_buf[env_ids] > 0)
+    won = ended & (sums[self.cfg.success_metric][env_ids] > 0.5)
+    self.block += torch.stack([ended.sum(), won.sum()]).float()
+    full = self.block[0] >= self.cfg.advance_episodes
+    rate = self.block[1] / self.block[0].clamp(min=1.0)
+    move = full & (rate >= self.cfg.advance_success)
+    self.shift.copy_(torch.clamp(self.shift + move.long() * self.step, max=self.max_shift))
+    self.last_success.copy_(torch.where(full, rate, self.last_success))
+    self.block.copy_(torch.where(full, torch.zeros_like(self.block), self.block))
 
   def __call__(self, env: Any, env_ids: torch.Tensor) -> None:
     if self.lib is None:
       return
+    if self.advancing:
+      self._count_outcomes(env, env_ids)
     n, lib = env_ids.numel(), self.lib
     use = torch.rand(n, device=env.device) < self.cfg.share
     clip = (torch.rand(n, device=env.device) * lib.num_clips).long().clamp(max=lib.num_clips - 1)
-    span = (self.last - self.first + 1)[clip]
-    frame = self.first[clip] + torch.minimum((torch.rand(n, device=env.device) * span).long(), span - 1)
+    first, last = self.frame_range()
+    span = (last - first + 1)[clip]
+    frame = first[clip] + torch.minimum((torch.rand(n, device=env.device) * span).long(), span - 1)
     write_clip_state(env, env_ids, lib, lib.clip_start[clip] + frame, where=use)
+    self.from_clip[env_ids] = use
+
+  def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The curriculum's state, logged with each reset's episode logs."""
+    if not self.advancing:
+      return {}
+    key = "Curriculum/clip_window"
+    return {f"{key}_from_s": (self.window[0] + self.shift).float() / self.fps,
+            f"{key}_to_s": (self.window[1] + self.shift).float() / self.fps,
+            f"{key}_success": self.last_success.clone()}
 
 
 @dataclass
@@ -114,6 +175,15 @@ class ResetFromClipsCfg(EventTermCfg):
   """Probability that a resetting world starts from a clip; 0 turns the term off (nothing is loaded)."""
   window_s: tuple[float, float] | None = None
   """(from, to): starts are drawn from `from` to `to` seconds before each clip's last frame; None: the whole clip."""
+  advance_s: float = 0.0
+  """Reverse curriculum: how far [s] the window moves toward the clips' start each time a block of
+  clip-started episodes succeeded often enough; 0 keeps it fixed."""
+  advance_success: float = 0.6
+  """The share of a block's episodes that must succeed for the window to move."""
+  advance_episodes: int = 512
+  """Clip-started episodes per block (its success rate is measured over them, then it starts afresh)."""
+  success_metric: str = "success"
+  """The task's 0/1 per-episode metric (a "last" or "max" MetricTermCfg) that says an episode succeeded."""
 
   def __post_init__(self) -> None:
     super().__post_init__()
@@ -124,6 +194,13 @@ class ResetFromClipsCfg(EventTermCfg):
     if self.window_s is not None and not (len(self.window_s) == 2 and self.window_s[0] > self.window_s[1] >= 0.0):
       raise ValueError(f"ResetFromClipsCfg: window_s={self.window_s} must be (from, to) seconds before a clip's end "
                        "with from > to >= 0, e.g. (3.5, 0.0), or None for the whole clip")
+    if not (self.advance_s >= 0.0 and math.isfinite(self.advance_s)):
+      raise ValueError(f"ResetFromClipsCfg: advance_s={self.advance_s} must be a finite number of seconds >= 0 "
+                       "(0 keeps the window fixed)")
+    if not 0.0 < self.advance_success <= 1.0:
+      raise ValueError(f"ResetFromClipsCfg: advance_success={self.advance_success} must be a success rate in (0, 1]")
+    if self.advance_episodes < 1:
+      raise ValueError(f"ResetFromClipsCfg: advance_episodes={self.advance_episodes} must be at least 1")
 
   def preflight(self) -> None:
     """Before the env is built: the clips exist (when the term is on)."""

@@ -1,6 +1,6 @@
 """Read rsl-rl's per-iteration report (a run's train.log): one row per learning iteration with total
 steps, steps/s, mean reward, mean episode length, iteration time, the learning rate (which coordex-train
-adds to rsl-rl's report), every `Metrics/...` entry and every loss a distillation reports
+adds to rsl-rl's report), every `Metrics/...` and `Curriculum/...` entry and every loss a distillation reports
 (`Mean action loss` -> action_loss).
 
 A resumed run appends to the same train.log, starting again after the checkpoint it loaded, which may
@@ -26,6 +26,10 @@ _FIELDS = {
   "Iteration time": "iteration_s",
   "Learning rate": "learning_rate",
 }
+
+
+_PREFIXES = ("Metrics/", "Curriculum/")
+"""Reported entries kept under their name without the prefix (e.g. Curriculum/clip_window_from_s)."""
 
 
 def _steps_before(rows: list[dict[str, float]]) -> float:
@@ -55,7 +59,7 @@ def parse(text: str) -> list[dict[str, float]]:
       continue
     key, value = (part.strip() for part in line.split(":", 1))
     loss = _LOSS.fullmatch(key)
-    name = _FIELDS.get(key) or (key.removeprefix("Metrics/") if key.startswith("Metrics/") else None)
+    name = _FIELDS.get(key) or next((key.removeprefix(p) for p in _PREFIXES if key.startswith(p)), None)
     if loss:
       name = f"{loss.group(1)}_loss"
     if name:
