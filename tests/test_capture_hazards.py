@@ -29,7 +29,8 @@ def hand_clips(tmp_path_factory) -> Path:
   return out  # with the bottle, which HandGraspTracking needs and HandTracking ignores
 
 
-MANAGERS = ("command_manager", "action_manager", "termination_manager", "reward_manager", "metrics_manager")
+MANAGERS = ("command_manager", "action_manager", "termination_manager", "reward_manager", "metrics_manager",
+            "event_manager")
 
 
 def _storage(obj, path: str, out: dict[str, int], seen: set[int]) -> None:
@@ -59,7 +60,8 @@ def _snapshot(env: ManagerBasedRlEnv) -> dict[str, int]:
   return out
 
 
-# Demonstration starts with the reverse curriculum, whose window moves on every block of two episodes.
+# Demonstration starts with the reverse curriculum, scored in blocks of two episodes (an untrained
+# policy in 0.15 s episodes succeeds in none, so the window stays, but every op of the count runs).
 CLIP_CURRICULUM = ("events.demo_start.share=0.5", "events.demo_start.advance_s=0.5",
                    "events.demo_start.advance_episodes=2", "events.demo_start.advance_success=0.01")
 

@@ -107,11 +107,16 @@ def test_an_evaluation_time_budget_reports_the_episodes_that_ended_and_says_so(t
   result = json.loads(out_json.read_text())
   assert result["time_limited"] is True and result["requested"] == 100000
   assert 16 <= result["episodes"] < 1000  # 8 worlds, at least two episodes each
+  assert result["max_episode_steps"] == 60 and 120 <= result["steps"] <= 150
   assert f"ran out after {result['episodes']} of the 100000 episodes" in capsys.readouterr().out
   eval_cli.main([f"checkpoint={run}", "episodes=8", "max_minutes=5", f"json={out_json}", "episode_length_s=1.0"])
   result = json.loads(out_json.read_text())
   assert result["time_limited"] is False and result["episodes"] >= 8
   assert "ran out" not in capsys.readouterr().out
+  # A budget spent before any episode ended: a one-line error, not an empty result.
+  clock = iter(range(0, 10**9, 1000))
+  with pytest.raises(SystemExit, match=r"^error: no episode ended within the time budget of 5.00 min \(0 steps\)"):
+    eval_cli.main([f"checkpoint={run}", "episodes=8", "max_minutes=5", "episode_length_s=1.0"])
 
 
 def test_a_time_budget_ends_the_slice_with_a_checkpoint_to_resume_from(tmp_path: Path, capsys):

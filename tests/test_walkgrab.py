@@ -199,16 +199,20 @@ def test_the_reverse_curriculum_moves_the_window_back_after_a_block_that_succeed
   assert reset([0.0, 0.0, 1.0, 0.0]) == pytest.approx({"from_s": 1.5, "to_s": 1.0, "success": 0.5})
   moved = _starts_before_end(env, term)
   assert bool(((moved >= 1.0 - 1e-6) & (moved <= 1.5 + 1e-6)).all()), moved
-  # A block below the rate leaves it where it is; default starts are not counted.
-  term.from_clip[:2] = False
+  # Default starts are not counted, nor episodes drawn from the window before it moved.
+  term.from_clip[0] = False
+  term.start_shift[1] -= term.step
   assert reset([1.0, 1.0, 0.0, 0.0]) == pytest.approx({"from_s": 1.5, "to_s": 1.0, "success": 0.5})
-  assert float(term.block[0]) == 2.0  # only the two clip-started episodes
+  assert term.block.tolist() == [2.0, 0.0]  # worlds 2 and 3
+  # A block below the rate leaves the window where it is.
   assert reset([0.0, 0.0, 0.0, 0.0]) == pytest.approx({"from_s": 1.5, "to_s": 1.0, "success": 0.0})
   # It stops at the clips' first frames (the longest clip's, the window's end): then every start is one.
   term.step = 10**6
   reset([1.0] * 4)
   assert reset([1.0] * 4)["to_s"] == pytest.approx(float(term.lib.clip_length.max() - 1) / 60)
   assert torch.equal(_starts_before_end(env, term), _starts_before_end(env, term, clip_first_frame=True))
+  with pytest.raises(ValueError, match=r"advance_s=0.005 is less than one control step \(1/60 s\); give at least 0.0167"):
+    ManagerBasedRlEnv(apply_overrides(cfg, ["events.demo_start.advance_s=0.005"]))
   for bad, message in (("advance_s=-1", "advance_s=-1.0 must be a finite number"),
                        ("advance_success=0", "advance_success=0.0 must be a success rate"),
                        ("advance_episodes=0", "advance_episodes=0 must be at least 1")):

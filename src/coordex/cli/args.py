@@ -13,6 +13,7 @@ import contextlib
 import dataclasses
 import difflib
 import functools
+import inspect
 import math
 import os
 import sys
@@ -296,8 +297,9 @@ def preflight(cfg: TaskCfg) -> None:
       check = getattr(term, "preflight", None)
       if callable(check):
         try:
-          check()
-        except (MotionFormatError, CheckpointError, PriorArtifactError) as err:
+          # a term whose check needs the rest of the task (e.g. one of its metrics) takes it as `task`
+          check(task=cfg) if "task" in inspect.signature(check).parameters else check()
+        except (MotionFormatError, CheckpointError, PriorArtifactError, ValueError) as err:
           if os.environ.get("COORDEX_DEBUG") == "1":
             raise  # the traceback where the check failed, once
           raise UsageError(str(err)) from None

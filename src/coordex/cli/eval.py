@@ -36,21 +36,17 @@ def main(argv: list[str] | None = None) -> None:
   if not argv or argv[0] in ("-h", "--help"):
     print(USAGE)
     return
-  opts, overrides = split_args(argv, {"checkpoint": None, "task": None, "episodes": "1000", "json": None,
+  opts, overrides = split_args(argv, {"checkpoint": None, "task": None, "episodes": None, "json": None,
                                      "plots": None, "max_minutes": None, "plots_from": None}, usage=USAGE)
   if opts["plots_from"] is not None:
     _plots_from(opts, overrides)
     return
-  episodes = positive_int("episodes", opts["episodes"])
+  episodes = positive_int("episodes", opts["episodes"] or "1000")
   max_minutes = minutes_arg(opts["max_minutes"])
   json_out = output_file("json", opts["json"], (".json",)) if opts["json"] else None
   plots = output_folder("plots", opts["plots"]) if opts["plots"] else None
   if plots is not None:
-    try:
-      import matplotlib  # noqa: F401
-    except ImportError:
-      raise UsageError("plots= needs matplotlib (pip install matplotlib); the json= file holds the same "
-                       "profiles") from None
+    _need_matplotlib()
   if opts["checkpoint"] is None and opts["task"]:
     checkpoint, info = None, None
     cfg = build_task_cfg(opts["task"], overrides)
@@ -60,17 +56,21 @@ def main(argv: list[str] | None = None) -> None:
     checkpoint, info = load_run("checkpoint", opts["checkpoint"])
     cfg = build_task_cfg(info["task"], info["overrides"] + overrides)
 
-  from coordex.train.evaluate import evaluate
+  from coordex.train.evaluate import NoEpisodeEnded, evaluate
 
   with user_errors():
-    result = evaluate(cfg, checkpoint, info, episodes=episodes, progress_every_s=60.0,
-                      max_seconds=None if max_minutes is None else 60.0 * max_minutes)
+    try:
+      result = evaluate(cfg, checkpoint, info, episodes=episodes, progress_every_s=60.0,
+                        max_seconds=None if max_minutes is None else 60.0 * max_minutes)
+    except NoEpisodeEnded as err:
+      raise SystemExit(f"error: {err}") from None
   success = "n/a" if result.success_rate is None else f"{result.success_rate:.3f}"
   print(f"{result.episodes} episodes  failure rate {result.failure_rate:.3f}  success rate {success}  "
         f"mean return {result.mean_return:.3f}  mean length {result.mean_length_s:.2f} s")
   if result.time_limited:
     print(f"  the time budget of {max_minutes} min ran out after {result.episodes} of the {episodes} episodes "
-          "asked for")
+          f"asked for, at step {result.steps} (episodes last up to {result.max_episode_steps}): short episodes "
+          "weigh more here than over the full count")
   for key, value in result.terminations.items():
     print(f"  ended by {key:<31} {value:.4f}")
   for key, value in result.metrics.items():
@@ -104,21 +104,36 @@ def _draw(profiles: dict[str, dict], plots: Path) -> None:
 
 def _plots_from(opts: dict, overrides: list[str]) -> None:
   """plots_from=FILE plots=DIR: the profiles of a saved evaluation's json, drawn without running anything."""
-  rest = [f"{k}=" for k in ("checkpoint", "task", "json", "max_minutes") if opts[k] is not None] + overrides
+  rest = [f"{k}=" for k in ("checkpoint", "task", "episodes", "json", "max_minutes") if opts[k] is not None] + overrides
   if rest:
     raise UsageError(f"plots_from= draws a saved evaluation and takes only plots=DIR; drop {', '.join(rest)}")
   if opts["plots"] is None:
     raise UsageError("plots_from= needs plots=DIR, the folder to draw the profiles into")
+  _need_matplotlib()
   source = Path(opts["plots_from"])
   if not source.is_file():
     raise UsageError(f"plots_from={opts['plots_from']!r}: no such file; give the json= file of a coordex-eval run")
   try:
     profiles = json.loads(source.read_text())["profiles"]
+    if not (isinstance(profiles, dict) and all(isinstance(p, dict) for p in profiles.values())):
+      raise TypeError
   except (ValueError, KeyError, TypeError):
-    raise UsageError(f"plots_from={opts['plots_from']!r}: not a coordex-eval json (no \"profiles\")") from None
+    raise UsageError(f"plots_from={opts['plots_from']!r}: not a coordex-eval json (no \"profiles\" of binned "
+                     "profiles)") from None
   if not profiles:
     raise UsageError(f"plots_from={opts['plots_from']!r}: the evaluation recorded no profiles; its task defines none")
-  _draw(profiles, output_folder("plots", opts["plots"]))
+  try:
+    _draw(profiles, output_folder("plots", opts["plots"]))
+  except (KeyError, TypeError, ValueError) as err:
+    raise UsageError(f"plots_from={opts['plots_from']!r}: a profile cannot be drawn ({err})") from None
+
+
+def _need_matplotlib() -> None:
+  try:
+    import matplotlib  # noqa: F401
+  except ImportError:
+    raise UsageError("plots= needs matplotlib (pip install matplotlib); the json= file holds the same "
+                     "profiles") from None
 
 
 if __name__ == "__main__":

@@ -22,8 +22,10 @@ each time it masters where it starts. The window's position and the last block's
 logged (`Curriculum/clip_window_from_s`, `_to_s`, `_success`); a resumed run starts from `window_s` again,
 so give it the logged window to carry on from there.
 
-Everything is tensor code without host reads, so that it can run inside the captured resets on CUDA
-(tests/test_env_capture.py compares it with the eager reset there).
+Only episodes drawn from the window as it is count toward a block. Under torchrun each rank keeps
+its own window, from its own worlds. Everything is tensor code without host reads, so that it can
+run inside the captured resets on CUDA (tests/test_env_capture.py compares the fixed window's reset
+with the eager one there; tests/test_capture_hazards.py checks the curriculum on the CPU).
 """
 
 from __future__ import annotations
@@ -96,15 +98,23 @@ class ResetFromClips:
     self.lib = MotionLibrary(cfg.clips, env.scene, (), fps=fps, device=env.device, objects=tuple(cfg.objects))
     self.final = self.lib.clip_length - 1
     """Each clip's last frame."""
-    window = (float(self.final.max()) / fps, 0.0) if cfg.window_s is None else cfg.window_s
+    window = (float(self.final.max()) / fps, 0.0) if cfg.window_s is None else cfg.window_s  # host read: once
     self.window = (round(window[0] * fps), round(window[1] * fps))
     """The window's (from, to) in frames before a clip's last frame, before any advance."""
     self.shift = torch.zeros((), dtype=torch.long, device=env.device)
     """How many frames the reverse curriculum has moved the window toward the clips' start."""
     self.step = round(cfg.advance_s * fps)
-    self.max_shift = max(int(self.final.max()) - self.window[1], 0)
+    if cfg.advance_s > 0.0 and self.step == 0:
+      raise ValueError(f"ResetFromClipsCfg: advance_s={cfg.advance_s} is less than one control step (1/{fps} s); "
+                       f"give at least {1.0 / fps:.4f} s, or 0 to keep the window fixed")
+    self.longest = int(self.final.max())
+    """The longest clip's last frame: no start lies further back than that."""
+    self.max_shift = max(self.longest - self.window[1], 0)
     self.from_clip = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
     """Per world: its current episode started from a clip."""
+    self.start_shift = torch.zeros(env.num_envs, dtype=torch.long, device=env.device)
+    """Per world: the shift its current episode's start was drawn under (only those at the current
+    shift count toward a block: episodes from an earlier window still end after the window moved)."""
     self.block = torch.zeros(2, device=env.device)
     """Clip-started episodes that ended in the current block, and how many of them succeeded."""
     self.last_success = torch.full((), float("nan"), device=env.device)
@@ -126,8 +136,9 @@ class ResetFromClips:
     if self.cfg.success_metric not in sums:
       raise ValueError(f"ResetFromClipsCfg: success_metric={self.cfg.success_metric!r} is not a metric of the task; "
                        f"metrics: {sorted(sums)}")
-    # Only episodes that ran: the env's construction resets every world before any step.
-    ended = self.from_clip[env_ids] & (env.episode_length_buf[env_ids] > 0)
+    # Only episodes that ran (the env's construction resets every world before any step), drawn from
+    # the window as it is now.
+    ended = self.from_clip[env_ids] & (env.episode_length_buf[env_ids] > 0) & (self.start_shift[env_ids] == self.shift)
     won = ended & (sums[self.cfg.success_metric][env_ids] > 0.5)
     self.block += torch.stack([ended.sum(), won.sum()]).float()
     full = self.block[0] >= self.cfg.advance_episodes
@@ -150,14 +161,15 @@ class ResetFromClips:
     frame = first[clip] + torch.minimum((torch.rand(n, device=env.device) * span).long(), span - 1)
     write_clip_state(env, env_ids, lib, lib.clip_start[clip] + frame, where=use)
     self.from_clip[env_ids] = use
+    self.start_shift[env_ids] = self.shift
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     """The curriculum's state, logged with each reset's episode logs."""
     if not self.advancing:
       return {}
     key = "Curriculum/clip_window"
-    return {f"{key}_from_s": (self.window[0] + self.shift).float() / self.fps,
-            f"{key}_to_s": (self.window[1] + self.shift).float() / self.fps,
+    return {f"{key}_from_s": (self.window[0] + self.shift).clamp(max=self.longest).float() / self.fps,
+            f"{key}_to_s": (self.window[1] + self.shift).clamp(max=self.longest).float() / self.fps,
             f"{key}_success": self.last_success.clone()}
 
 
@@ -202,7 +214,17 @@ class ResetFromClipsCfg(EventTermCfg):
     if self.advance_episodes < 1:
       raise ValueError(f"ResetFromClipsCfg: advance_episodes={self.advance_episodes} must be at least 1")
 
-  def preflight(self) -> None:
-    """Before the env is built: the clips exist (when the term is on)."""
+  def preflight(self, task: Any = None) -> None:
+    """Before the env is built: the clips exist (when the term is on); with the task's config, the
+    curriculum's success_metric is one of its 0/1 per-episode metrics."""
     if self.share > 0.0:
       motion_files(self.clips)
+    if self.share == 0.0 or self.advance_s == 0.0 or task is None:
+      return
+    from coordex.managers.metrics_manager import MetricTermCfg
+    from coordex.managers.term import iter_terms
+
+    outcomes = sorted(name for name, t in iter_terms(task.metrics, MetricTermCfg) if t.reduce in ("last", "max"))
+    if self.success_metric not in outcomes:
+      raise ValueError(f"ResetFromClipsCfg: success_metric={self.success_metric!r} is not a per-episode outcome "
+                       f"metric of the task (reduce 'last' or 'max'); give one of {outcomes}")

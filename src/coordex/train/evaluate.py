@@ -28,6 +28,10 @@ from coordex.train.overrides import apply_overrides
 from coordex.train.play import load_policy
 
 
+class NoEpisodeEnded(RuntimeError):
+  """The rollout ended (steps or time spent) before any episode did."""
+
+
 @dataclass
 class EvalResult:
   episodes: int
@@ -55,6 +59,10 @@ class EvalResult:
   """The episodes asked for; fewer ended when the time budget ran out first (`time_limited`)."""
   time_limited: bool = False
   """True when max_seconds passed before `requested` episodes had ended: the result covers those that had."""
+  steps: int = 0
+  """Env steps run (each over all worlds)."""
+  max_episode_steps: int = 0
+  """The task's episode limit in steps: a time-limited result of fewer steps holds only early endings."""
 
   def to_dict(self) -> dict:
     return asdict(self)
@@ -64,11 +72,14 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
              max_steps: int | None = None, progress_every_s: float | None = None,
              max_seconds: float | None = None) -> EvalResult:
   """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps, or
-  max_seconds of wall clock from the first step: then the result covers the episodes that ended by then,
-  and says so). With progress_every_s, a line on stderr says how many have ended, at most that often.
-  Either way the episodes counted are the first to end, so a stop before the requested count weighs short
-  episodes (falls, early successes) a little more than the full count would: the count's own stop does
-  the same over its last episodes.
+  max_seconds of wall clock from the first step). With progress_every_s, a line on stderr says how many
+  have ended, at most that often.
+
+  A stop by max_seconds (`time_limited`) covers the episodes that had ended by then: the first to end, so
+  short ones (falls, drops) weigh more than over the full count, and a stop within the first episode
+  length (`steps` < `max_episode_steps`) holds only episodes that ended early. The profiles hold every
+  step run, those of the unfinished episodes too. Give a budget the count fits in; the flag says when it
+  did not.
 
   Without a checkpoint every action is zero: the home pose for joint-position actions, the prior
   mean for a frozen-prior latent action (what a prior does on its own). The task's `eval_overrides`
@@ -134,9 +145,10 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
         break
   n = len(returns)
   if n == 0 and time_limited:
-    raise RuntimeError(f"no episode ended within the time budget of {max_seconds / 60:.2f} min; raise max_minutes")
+    raise NoEpisodeEnded(f"no episode ended within the time budget of {max_seconds / 60:.2f} min ({step} steps); "
+                         "raise max_minutes")
   if n == 0:
-    raise RuntimeError(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
+    raise NoEpisodeEnded(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
   metrics = {k.removeprefix("Metrics/"): total / n for k, total in weighted.items() if k.startswith("Metrics/")}
   if any(t.cfg.success for t in env.termination_manager.terms):
     success_rate = successes / n
@@ -152,7 +164,8 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
                   if k.startswith("Episode_Termination/")},
     profiles=profiles.results(),
     clips={} if motion is None else _clip_completion(motion, clip_episodes, clip_failures),
-    requested=episodes, time_limited=time_limited,
+    requested=episodes, time_limited=time_limited, steps=step + (not time_limited),
+    max_episode_steps=int(env.max_episode_length),
   )
 
 
