@@ -181,7 +181,7 @@ def test_the_reverse_curriculum_moves_the_window_back_after_a_block_that_succeed
   success = env.metrics_manager.sums["success"]
   success.fill_(1.0)
   env.reset()  # episodes of no step (as the construction's resets) are not counted
-  assert int(term.shift) == 0 and bool(term.from_clip.all()) and float(term.block[0]) == 0.0
+  assert int(term.shift) == 0 and bool((term.start_shift == 0).all()) and float(term.block[0]) == 0.0
   before = _starts_before_end(env, term)
   assert bool(((before >= 0.5 - 1e-6) & (before <= 1.0 + 1e-6)).all()), before
 
@@ -200,7 +200,7 @@ def test_the_reverse_curriculum_moves_the_window_back_after_a_block_that_succeed
   moved = _starts_before_end(env, term)
   assert bool(((moved >= 1.0 - 1e-6) & (moved <= 1.5 + 1e-6)).all()), moved
   # Default starts are not counted, nor episodes drawn from the window before it moved.
-  term.from_clip[0] = False
+  term.start_shift[0] = -1
   term.start_shift[1] -= term.step
   assert reset([1.0, 1.0, 0.0, 0.0]) == pytest.approx({"from_s": 1.5, "to_s": 1.0, "success": 0.5})
   assert term.block.tolist() == [2.0, 0.0]  # worlds 2 and 3
@@ -211,7 +211,8 @@ def test_the_reverse_curriculum_moves_the_window_back_after_a_block_that_succeed
   reset([1.0] * 4)
   assert reset([1.0] * 4)["to_s"] == pytest.approx(float(term.lib.clip_length.max() - 1) / 60)
   assert torch.equal(_starts_before_end(env, term), _starts_before_end(env, term, clip_first_frame=True))
-  with pytest.raises(ValueError, match=r"advance_s=0.005 is less than one control step \(1/60 s\); give at least 0.0167"):
+  too_small = r"advance_s=0.005 is less than one control step \(1/60 s\); give at least 0.0167"
+  with pytest.raises(ValueError, match=too_small):
     ManagerBasedRlEnv(apply_overrides(cfg, ["events.demo_start.advance_s=0.005"]))
   for bad, message in (("advance_s=-1", "advance_s=-1.0 must be a finite number"),
                        ("advance_success=0", "advance_success=0.0 must be a success rate"),
@@ -219,7 +220,7 @@ def test_the_reverse_curriculum_moves_the_window_back_after_a_block_that_succeed
     with pytest.raises(ValueError, match=message):
       apply_overrides(cfg, [f"events.demo_start.{bad}"])
   cfg_bad = apply_overrides(cfg, ["events.demo_start.success_metric=succes"])
-  with pytest.raises(ValueError, match="success_metric='succes' is not a metric of the task"):
+  with pytest.raises(ValueError, match="success_metric='succes' is not a per-episode outcome metric of the task"):
     ManagerBasedRlEnv(cfg_bad).reset()
 
 

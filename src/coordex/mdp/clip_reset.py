@@ -98,7 +98,9 @@ class ResetFromClips:
     self.lib = MotionLibrary(cfg.clips, env.scene, (), fps=fps, device=env.device, objects=tuple(cfg.objects))
     self.final = self.lib.clip_length - 1
     """Each clip's last frame."""
-    window = (float(self.final.max()) / fps, 0.0) if cfg.window_s is None else cfg.window_s  # host read: once
+    self.longest = int(self.final.max())  # host read: once
+    """The longest clip's last frame: no start lies further back than that."""
+    window = (self.longest / fps, 0.0) if cfg.window_s is None else cfg.window_s
     self.window = (round(window[0] * fps), round(window[1] * fps))
     """The window's (from, to) in frames before a clip's last frame, before any advance."""
     self.shift = torch.zeros((), dtype=torch.long, device=env.device)
@@ -107,14 +109,13 @@ class ResetFromClips:
     if cfg.advance_s > 0.0 and self.step == 0:
       raise ValueError(f"ResetFromClipsCfg: advance_s={cfg.advance_s} is less than one control step (1/{fps} s); "
                        f"give at least {1.0 / fps:.4f} s, or 0 to keep the window fixed")
-    self.longest = int(self.final.max())
-    """The longest clip's last frame: no start lies further back than that."""
+    if self.step > 0:
+      cfg.check_success_metric(env.cfg)
     self.max_shift = max(self.longest - self.window[1], 0)
-    self.from_clip = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
-    """Per world: its current episode started from a clip."""
-    self.start_shift = torch.zeros(env.num_envs, dtype=torch.long, device=env.device)
-    """Per world: the shift its current episode's start was drawn under (only those at the current
-    shift count toward a block: episodes from an earlier window still end after the window moved)."""
+    self.start_shift = torch.full((env.num_envs,), -1, dtype=torch.long, device=env.device)
+    """Per world: the shift its current episode's clip start was drawn under, -1 for a default start
+    (only those at the current shift count toward a block: episodes from an earlier window still end
+    after the window moved)."""
     self.block = torch.zeros(2, device=env.device)
     """Clip-started episodes that ended in the current block, and how many of them succeeded."""
     self.last_success = torch.full((), float("nan"), device=env.device)
@@ -132,14 +133,10 @@ class ResetFromClips:
 
   def _count_outcomes(self, env: Any, env_ids: torch.Tensor) -> None:
     """Score the ending episodes that started from a clip; move the window when a full block did well."""
-    sums = env.metrics_manager.sums
-    if self.cfg.success_metric not in sums:
-      raise ValueError(f"ResetFromClipsCfg: success_metric={self.cfg.success_metric!r} is not a metric of the task; "
-                       f"metrics: {sorted(sums)}")
-    # Only episodes that ran (the env's construction resets every world before any step), drawn from
-    # the window as it is now.
-    ended = self.from_clip[env_ids] & (env.episode_length_buf[env_ids] > 0) & (self.start_shift[env_ids] == self.shift)
-    won = ended & (sums[self.cfg.success_metric][env_ids] > 0.5)
+    # Only clip-started episodes that ran (the env's construction resets every world before any step),
+    # drawn from the window as it is now.
+    ended = (env.episode_length_buf[env_ids] > 0) & (self.start_shift[env_ids] == self.shift)
+    won = ended & (env.metrics_manager.sums[self.cfg.success_metric][env_ids] > 0.5)
     self.block += torch.stack([ended.sum(), won.sum()]).float()
     full = self.block[0] >= self.cfg.advance_episodes
     rate = self.block[1] / self.block[0].clamp(min=1.0)
@@ -160,8 +157,7 @@ class ResetFromClips:
     span = (last - first + 1)[clip]
     frame = first[clip] + torch.minimum((torch.rand(n, device=env.device) * span).long(), span - 1)
     write_clip_state(env, env_ids, lib, lib.clip_start[clip] + frame, where=use)
-    self.from_clip[env_ids] = use
-    self.start_shift[env_ids] = self.shift
+    self.start_shift[env_ids] = torch.where(use, self.shift, -1)
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     """The curriculum's state, logged with each reset's episode logs."""
@@ -219,8 +215,11 @@ class ResetFromClipsCfg(EventTermCfg):
     curriculum's success_metric is one of its 0/1 per-episode metrics."""
     if self.share > 0.0:
       motion_files(self.clips)
-    if self.share == 0.0 or self.advance_s == 0.0 or task is None:
-      return
+    if self.share > 0.0 and self.advance_s > 0.0 and task is not None:
+      self.check_success_metric(task)
+
+  def check_success_metric(self, task: Any) -> None:
+    """success_metric is one of the task's 0/1 per-episode metrics (reduce "last" or "max")."""
     from coordex.managers.metrics_manager import MetricTermCfg
     from coordex.managers.term import iter_terms
 
