@@ -413,3 +413,35 @@ def test_the_saturation_metrics_count_residual_components_on_the_tanh_bound(env)
   sums = env.metrics_manager.sums
   torch.testing.assert_close(sums["body_saturation"], torch.tensor([1.0, 0.5]))
   torch.testing.assert_close(sums["hand_saturation"], torch.tensor([0.0, 1.0 / 12.0]))
+
+
+def test_a_resumed_run_carries_on_from_the_curriculums_window_where_it_stopped(tiny_priors, tmp_path, capsys):
+  from coordex.train.train_log import parse
+
+  curriculum = ["events.demo_start.share=1.0", "events.demo_start.window_s=[1.0,0.5]",
+                "events.demo_start.advance_s=0.5", "events.demo_start.advance_episodes=64"]
+  overrides = [*_overrides(tiny_priors), "agent.num_steps_per_env=16", "episode_length_s=0.2", *curriculum]
+  run = train(apply_overrides(make_task_cfg("WalkGrab"), [*overrides, "agent.max_iterations=1"]), overrides,
+              log_root=tmp_path, export_onnx=False)
+  checkpoint = run / "model_0.pt"
+  saved = torch.load(checkpoint, weights_only=False)
+  assert saved["infos"]["events"]["demo_start"]["shift_s"] == 0.0
+  # As if the window had moved back twice and the block in progress had 3 of 5 episodes won.
+  saved["infos"]["events"]["demo_start"].update(shift_s=1.0, block=[5.0, 3.0], last_success=0.75)
+  torch.save(saved, checkpoint)
+
+  resumed_cfg = apply_overrides(make_task_cfg("WalkGrab"), [*overrides, "agent.max_iterations=2"])
+  train(resumed_cfg, overrides, resume=run, export_onnx=False)
+  rows = [r for r in parse((run / "train.log").read_text()) if "clip_window_from_s" in r]
+  assert [r["iteration"] for r in rows] == [0, 1]
+  assert (rows[0]["clip_window_from_s"], rows[0]["clip_window_to_s"]) == pytest.approx((1.0, 0.5))
+  assert (rows[1]["clip_window_from_s"], rows[1]["clip_window_to_s"]) == pytest.approx((2.0, 1.5))
+  assert rows[1]["clip_window_success"] == pytest.approx(0.75)  # the block of 64 is not full yet
+  state = torch.load(run / "model_1.pt", weights_only=False)["infos"]["events"]["demo_start"]
+  assert state["shift_s"] == 1.0 and state["block"][0] >= 5.0 and state["last_success"] == 0.75
+
+  # Resumed with the window fixed, the saved progress has nowhere to go, and that is said.
+  capsys.readouterr()
+  fixed = [*overrides, "events.demo_start.advance_s=0.0", "agent.max_iterations=3"]
+  train(apply_overrides(make_task_cfg("WalkGrab"), fixed), fixed, resume=run, export_onnx=False)
+  assert "event 'demo_start': the run saved its state, but this env's 'demo_start' keeps none" in capsys.readouterr().out

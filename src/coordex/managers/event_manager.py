@@ -85,6 +85,24 @@ class EventManager:
         log.update(t.reset(env_ids) or {})
     return log
 
+  def state_dict(self) -> dict[str, dict[str, Any]]:
+    """Per term name, the state its class keeps across a resumed run (terms without any left out)."""
+    return {t.name: state for mode in MODES for t in self.terms[mode] if (state := t.state_dict())}
+
+  def load_state_dict(self, saved: dict[str, dict[str, Any]]) -> list[str]:
+    """Restore a run's saved term state, in place. Returns a note for each term whose state could not carry
+    over: saved for a term this env lacks or keeps no state in, or kept by a term the run did not save."""
+    terms = {t.name: t for mode in MODES for t in self.terms[mode]}
+    notes = []
+    for name, state in saved.items():
+      if name in terms and terms[name].state_dict():
+        terms[name].load_state_dict(state)
+      else:
+        notes.append(f"event {name!r}: the run saved its state, but this env's {name!r} keeps none; not restored")
+    notes += [f"event {name!r}: the run saved no state for it; it starts afresh"
+              for name, t in terms.items() if name not in saved and t.state_dict()]
+    return notes
+
   def describe(self) -> str:
     rows = [f"  {t.name:<32} {mode}" for mode in MODES for t in self.terms[mode]]
     return "events\n" + "\n".join(rows)

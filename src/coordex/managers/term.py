@@ -77,3 +77,15 @@ class ResolvedTerm:
     if self._instance is not None and hasattr(self._instance, "reset"):
       return self._instance.reset(env_ids)
     return None
+
+  def state_dict(self) -> dict[str, Any]:
+    """What the class term carries over into a resumed run (e.g. a curriculum's progress); {} if nothing."""
+    if self._instance is not None and hasattr(self._instance, "state_dict"):
+      return self._instance.state_dict()
+    return {}
+
+  def load_state_dict(self, state: dict[str, Any]) -> None:
+    """Restore what state_dict returned (a term without state has nothing to restore)."""
+    if self._instance is None or not hasattr(self._instance, "load_state_dict"):
+      raise ValueError(f"term {self.name!r} keeps no state to restore")
+    self._instance.load_state_dict(state)

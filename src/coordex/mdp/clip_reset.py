@@ -19,8 +19,8 @@ at least `advance_success` of a block succeeded (a 0/1 metric of the task, read 
 the window moves `advance_s` earlier in every clip, toward the approach, until it reaches the clips'
 first frames. A policy that completes the task from the grasp is thus started a little further back
 each time it masters where it starts. The window's position and the last block's success rate are
-logged (`Curriculum/clip_window_from_s`, `_to_s`, `_success`); a resumed run starts from `window_s` again,
-so give it the logged window to carry on from there.
+logged (`Curriculum/clip_window_from_s`, `_to_s`, `_success`) and saved with each training checkpoint:
+a resumed run (`coordex-train resume=`) carries on from the window where it stopped.
 
 Only episodes drawn from the window as it is count toward a block. Under torchrun each rank keeps
 its own window, from its own worlds. Everything is tensor code without host reads, so that it can
@@ -158,6 +158,24 @@ class ResetFromClips:
     frame = first[clip] + torch.minimum((torch.rand(n, device=env.device) * span).long(), span - 1)
     write_clip_state(env, env_ids, lib, lib.clip_start[clip] + frame, where=use)
     self.start_shift[env_ids] = torch.where(use, self.shift, -1)
+
+  def state_dict(self) -> dict[str, Any]:
+    """The reverse curriculum's progress, saved with a training checkpoint: a resumed run carries on from
+    the window where it stopped, scoring the block it was in ({} while the window is fixed)."""
+    if not self.advancing:
+      return {}
+    return {"shift_s": int(self.shift) / self.fps, "block": self.block.tolist(),
+            "last_success": float(self.last_success)}
+
+  def load_state_dict(self, state: dict[str, Any]) -> None:
+    """Restore state_dict's progress into the tensors the captured resets read (in place). The shift
+    counts from this run's window_s; worlds reset before the restore keep the starts they drew."""
+    shift = round(float(state["shift_s"]) * self.fps)
+    if shift < 0:
+      raise ValueError(f"ResetFromClips: saved shift_s={state['shift_s']} is negative; a saved window only moves back")
+    self.shift.fill_(min(shift, self.max_shift))
+    self.block.copy_(torch.tensor(state["block"], dtype=self.block.dtype))
+    self.last_success.fill_(float(state["last_success"]))
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     """The curriculum's state, logged with each reset's episode logs."""

@@ -103,10 +103,11 @@ class CoordexRunner(OnPolicyRunner):
     return saved.get("infos")
 
   def save(self, path: str, infos: dict | None = None) -> None:
-    """rsl-rl's save, written atomically: a kill mid-write leaves the previous checkpoints and no half file."""
+    """rsl-rl's save, written atomically: a kill mid-write leaves the previous checkpoints and no half file.
+    Its infos hold the event terms' state (a curriculum's progress), which a resumed run restores."""
     saved = self.alg.save()
     saved["iter"] = self.current_learning_iteration
-    saved["infos"] = infos
+    saved["infos"] = {"events": self.env.env.event_manager.state_dict()} if infos is None else infos
     tmp = f"{path}.tmp"
     torch.save(saved, tmp)
     os.replace(tmp, path)
@@ -291,7 +292,11 @@ def train(
                            max_seconds=max_seconds)
     if checkpoint is not None:
       require_training_state(checkpoint)
-      runner.load(str(checkpoint), map_location=str(env.device))
+      infos = runner.load(str(checkpoint), map_location=str(env.device)) or {}
+      for note in env.event_manager.load_state_dict(infos.get("events", {})):
+        print(note, flush=True)
+      if infos.get("events"):
+        env.reset()  # the first episodes start from the restored state too (e.g. the curriculum's window)
       # A checkpoint saved as iteration k holds the policy after iterations 0..k: continue with k + 1.
       runner.current_learning_iteration += 1
       print(f"resumed from {checkpoint}: {runner.current_learning_iteration} iterations done", flush=True)
