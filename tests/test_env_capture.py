@@ -132,6 +132,9 @@ def test_nan_in_one_world_is_caught_inside_the_captured_step():
   # Half the resets from demonstration frames. Its full reset forward would run the contact solver, whose
   # GPU sums are not bitwise repeatable: the kinematics pass checks the reset itself exactly.
   ("WalkGrab", ("events.demo_start.share=0.5", "sim.reset_forward=kinematics")),
+  # The reverse curriculum, its block filled by any one success, so that the replayed reset moves the window.
+  ("WalkGrab", ("events.demo_start.share=1.0", "sim.reset_forward=kinematics", "events.demo_start.advance_s=0.5",
+                "events.demo_start.advance_episodes=1")),
 ])
 def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(task, overrides):
   env = make_env(task, overrides)
@@ -146,6 +149,10 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(t
     env.step(zeros)
 
   others = torch.tensor([1, 7, 40], device=DEVICE)  # same count, so the same graph, new ids
+  curriculum = next((t._instance for t in env.event_manager.terms["reset"] if t.name == "demo_start"), None)
+  if curriculum is not None and curriculum.advancing:
+    env.metrics_manager.sums["success"][others] = 1.0
+    shift = int(curriculum.shift)
   graph_inputs = {ids.data_ptr() for ids, _, _ in env._reset_graphs.values()}
   # Manager buffers and the simulation's views (qpos, qvel, ctrl, ...), not the graphs' id inputs.
   names, state = zip(*[(p, t) for p, t in _state_tensors(env).items() if t.data_ptr() not in graph_inputs])
@@ -154,6 +161,8 @@ def test_captured_reset_matches_eager_reset_for_other_worlds_of_the_same_count(t
   rng = torch.cuda.get_rng_state(env.device)
   replayed_log = env._reset_finished(others)
   replayed = [t.clone() for t in state]
+  if curriculum is not None and curriculum.advancing:
+    assert int(curriculum.shift) == shift + curriculum.step, "the replayed reset did not move the window"
   for t, s in zip(state, saved):
     t.copy_(s)
   torch.cuda.set_rng_state(rng, env.device)
