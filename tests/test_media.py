@@ -24,6 +24,10 @@ def test_png_is_a_palette_image_close_to_the_original(tmp_path):
   assert image.mode == "P" and image.size == (160, 120)
   back = np.asarray(image.convert("RGB")).astype(int)
   assert np.abs(back - pixels).max() <= 8
+  save_png(tmp_path / "b.png", pixels, colors=4)  # fewer colours than the picture has: the nearest of 4
+  assert len(Image.open(tmp_path / "b.png").getcolors()) <= 4
+  with pytest.raises(ValueError, match="colors=300; a palette PNG holds 2 to 256 colours"):
+    save_png(tmp_path / "c.png", pixels, colors=300)
 
 
 def test_mp4_reads_back_with_its_frame_count_and_size(tmp_path):

@@ -90,13 +90,16 @@ class WorldRenderer:
     self.renderer.close()
 
 
-def save_png(path: str | Path, pixels: np.ndarray) -> None:
-  """Writes an RGB image as a 256-colour palette PNG (median cut, no dither). Renders of the scenes have few
-  colours, so this looks the same at about half the size of a truecolour PNG."""
+def save_png(path: str | Path, pixels: np.ndarray, colors: int = 128) -> None:
+  """Writes an RGB image as a palette PNG of `colors` colours (median cut, no dither). Renders of the scenes
+  have few colours, so this looks the same at about half the size of a truecolour PNG; docs/images holds
+  its images at the default 128."""
   from PIL import Image
 
+  if not 2 <= colors <= 256:
+    raise ValueError(f"save_png: colors={colors}; a palette PNG holds 2 to 256 colours")
   image = Image.fromarray(np.ascontiguousarray(pixels[..., :3])).quantize(
-    colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    colors=colors, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
   image.save(path, optimize=True)
 
 
