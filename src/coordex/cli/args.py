@@ -13,7 +13,6 @@ import contextlib
 import dataclasses
 import difflib
 import functools
-import inspect
 import math
 import os
 import sys
@@ -283,8 +282,9 @@ def build_task_cfg(task: str | None, overrides: list[str]) -> TaskCfg:
 
 
 def preflight(cfg: TaskCfg) -> None:
-  """Run the cheap input checks of the config's terms (a `preflight()` method, e.g. that the motion
-  files exist) before any env is built; what they refuse was named on the command line (UsageError)."""
+  """Run the cheap input checks of the config's terms before any env is built: a term config's
+  `preflight(task)` (e.g. that the motion files exist; `task` is the whole config, for a check that needs
+  the rest of it, as one of its metrics); what they refuse was named on the command line (UsageError)."""
   from coordex.motion.clip import MotionFormatError
   from coordex.priors.artifact import PriorArtifactError
   from coordex.train.compact import CheckpointError
@@ -297,8 +297,7 @@ def preflight(cfg: TaskCfg) -> None:
       check = getattr(term, "preflight", None)
       if callable(check):
         try:
-          # a term whose check needs the rest of the task (e.g. one of its metrics) takes it as `task`
-          check(task=cfg) if "task" in inspect.signature(check).parameters else check()
+          check(cfg)
         except (MotionFormatError, CheckpointError, PriorArtifactError, ValueError) as err:
           if os.environ.get("COORDEX_DEBUG") == "1":
             raise  # the traceback where the check failed, once

@@ -228,12 +228,12 @@ class ResetFromClipsCfg(EventTermCfg):
     if self.advance_episodes < 1:
       raise ValueError(f"ResetFromClipsCfg: advance_episodes={self.advance_episodes} must be at least 1")
 
-  def preflight(self, task: Any = None) -> None:
-    """Before the env is built: the clips exist (when the term is on); with the task's config, the
-    curriculum's success_metric is one of its 0/1 per-episode metrics."""
+  def preflight(self, task: Any) -> None:
+    """Before the env is built: the clips exist (when the term is on), and the curriculum's
+    success_metric is one of the task's 0/1 per-episode metrics."""
     if self.share > 0.0:
       motion_files(self.clips)
-    if self.share > 0.0 and self.advance_s > 0.0 and task is not None:
+    if self.share > 0.0 and self.advance_s > 0.0:
       self.check_success_metric(task)
 
   def check_success_metric(self, task: Any) -> None:

@@ -123,7 +123,7 @@ class LatentPriorActionCfg(ActionTermCfg):
   ema: float | None = None
   """Weight of the new target in an exponential moving average of the targets (None: no smoothing)."""
 
-  def preflight(self) -> None:
+  def preflight(self, task: Any) -> None:
     """Before the env is built: `prior` names a prior folder."""
     if not self.prior:
       raise PriorArtifactError("a latent action's prior is empty: give its prior folder (a distillation run writes "

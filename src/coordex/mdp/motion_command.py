@@ -255,7 +255,7 @@ class MotionCommandCfg(CommandTermCfg):
   make_hint: str = "coordex-demos records them: task=NAME out=..., or hand_library=demos/hand"
   """How to make the clips this command reads (named when they are missing or lack an object)."""
 
-  def preflight(self) -> None:
+  def preflight(self, task: Any) -> None:
     """Cheap checks before an env is built: the clips named by `motions` exist (MotionFormatError)."""
     try:
       motion_files(self.motions)
