@@ -80,8 +80,12 @@ def test_episode_reward_sums_logged_per_second_at_reset():
   ramp_sum = -0.5 * dt * n * (n + 1) / 2  # values 1..n: the episode step after each increment
   assert log["Episode_Reward/ramp"] == pytest.approx(ramp_sum / 0.1, rel=1e-5)
   assert "Episode_Reward/off" not in log
-  # The sums restart with the new episode.
+  # The sums restart with the new episode; each world's ended sums stay, those the log averaged.
   assert torch.equal(env.reward_manager.episode_sums, torch.zeros_like(env.reward_manager.episode_sums))
+  names = [t.name for t in env.reward_manager.terms]
+  for name in ("const", "ramp"):
+    torch.testing.assert_close(env.reward_manager.ended[:, names.index(name)],
+                               torch.full((NUM_ENVS,), float(log[f"Episode_Reward/{name}"]) * 0.1))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -305,6 +309,7 @@ def test_velocity_command_tracking_error_logged_at_reset():
   torch.testing.assert_close(log["Metrics/base_velocity/error_vel_xy"], expected_xy)
   torch.testing.assert_close(log["Metrics/base_velocity/error_vel_yaw"], cmd[:, 2].abs().mean())
   torch.testing.assert_close(log["Metrics/base_velocity/error_mean_vel_xy"], expected_xy)
+  torch.testing.assert_close(cm.ended_metrics()["base_velocity/error_vel_xy"], torch.linalg.norm(cmd[:, :2], dim=1))
 
 
 def _steps_at_yaw_rate(env, cm, rates, dt):
@@ -372,6 +377,11 @@ def test_curriculum_and_metrics_logged_at_reset():
   assert float(log["Metrics/episode_step"]) == pytest.approx((n + 1) / 2)
   assert float(log["Metrics/env_index"]) == pytest.approx(1.5)
   assert torch.equal(env.metrics_manager.steps, torch.zeros(NUM_ENVS))
+  # Each world's own values of the episode that ended stay beside the means, in the terms' order.
+  names = [t.name for t in env.metrics_manager.terms]
+  ended = env.metrics_manager.ended
+  torch.testing.assert_close(ended[:, names.index("env_index")], torch.arange(NUM_ENVS, dtype=torch.float32))
+  torch.testing.assert_close(ended[:, names.index("episode_step")], torch.full((NUM_ENVS,), (n + 1) / 2))
 
 
 def test_max_and_min_metrics_log_the_episode_extremes_whatever_their_sign():

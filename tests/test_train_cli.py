@@ -89,7 +89,8 @@ def test_eval_counts_episodes_and_failures(tmp_path: Path, capsys):
   assert "failure rate" in out and "return by reward term" in out
 
 
-def test_an_evaluation_time_budget_reports_the_episodes_that_ended_and_says_so(tmp_path: Path, capsys, monkeypatch):
+def test_an_evaluation_time_budget_counts_the_episodes_started_early_enough_to_end_and_says_so(tmp_path: Path, capsys,
+                                                                                              monkeypatch):
   from types import SimpleNamespace
 
   from coordex.cli import eval as eval_cli
@@ -106,9 +107,11 @@ def test_an_evaluation_time_budget_reports_the_episodes_that_ended_and_says_so(t
                  "episode_length_s=1.0"])
   result = json.loads(out_json.read_text())
   assert result["time_limited"] is True and result["requested"] == 100000
-  assert 16 <= result["episodes"] < 1000  # 8 worlds, at least two episodes each
   assert result["max_episode_steps"] == 60 and 120 <= result["steps"] <= 150
-  assert f"ran out after {result['episodes']} of the 100000 episodes" in capsys.readouterr().out
+  # Counted: the episodes that started by step steps - 60, every one of them ended; others ended too.
+  assert 8 <= result["episodes"] < result["ended"] < 1000  # 8 worlds, at least one counted episode each
+  assert (f"after {result['ended']} of the 100000 episodes asked for had ended; counted: the {result['episodes']} "
+          f"that started by step {result['steps'] - 60}") in capsys.readouterr().out
   eval_cli.main([f"checkpoint={run}", "episodes=8", "max_minutes=5", f"json={out_json}", "episode_length_s=1.0"])
   result = json.loads(out_json.read_text())
   assert result["time_limited"] is False and result["episodes"] >= 8
@@ -117,6 +120,11 @@ def test_an_evaluation_time_budget_reports_the_episodes_that_ended_and_says_so(t
   clock = iter(range(0, 10**9, 1000))
   with pytest.raises(SystemExit, match=r"^error: no episode ended within the time budget of 5.00 min \(0 steps\)"):
     eval_cli.main([f"checkpoint={run}", "episodes=8", "max_minutes=5", "episode_length_s=1.0"])
+  # Nor when episodes ended but the stop came within the first episode length: none is counted.
+  clock = iter(range(10**6))
+  with pytest.raises(SystemExit, match=r"^error: the time budget of 1.00 min ran out after \d+ steps, before one "
+                                       r"episode length \(600 steps\) had passed"):
+    eval_cli.main([f"checkpoint={run}", "episodes=100000", "max_minutes=1", "episode_length_s=10.0"])
 
 
 def test_a_time_budget_ends_the_slice_with_a_checkpoint_to_resume_from(tmp_path: Path, capsys):

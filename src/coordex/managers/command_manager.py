@@ -34,6 +34,9 @@ class CommandTerm(abc.ABC):
     self.cfg = cfg
     self.time_left = torch.zeros(env.num_envs, device=env.device)
     self.metrics: dict[str, torch.Tensor] = {}
+    self.ended_metrics: dict[str, torch.Tensor] = {}
+    """Per world, each metric of its last ended episode (made at the first reset, which the env runs on
+    construction)."""
 
   @property
   @abc.abstractmethod
@@ -60,7 +63,10 @@ class CommandTerm(abc.ABC):
     self.time_left.copy_(torch.where(env_mask, drawn, self.time_left))
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
-    log = {name: value[env_ids].mean() for name, value in self.metrics.items()}
+    log = {}
+    for name, value in self.metrics.items():
+      self.ended_metrics.setdefault(name, torch.zeros_like(value)).index_copy_(0, env_ids, value[env_ids])
+      log[name] = value[env_ids].mean()
     for value in self.metrics.values():
       value.index_fill_(0, env_ids, 0.0)
     mask = torch.zeros_like(self.time_left, dtype=torch.bool).index_fill_(0, env_ids, True)
@@ -97,6 +103,10 @@ class CommandManager:
     for name, term in self.terms.items():
       log.update({f"Metrics/{name}/{k}": v for k, v in term.reset(env_ids).items()})
     return log
+
+  def ended_metrics(self) -> dict[str, torch.Tensor]:
+    """Per world, the commands' metrics of its last ended episode, named as logged (without Metrics/)."""
+    return {f"{name}/{k}": v for name, term in self.terms.items() for k, v in term.ended_metrics.items()}
 
   def describe(self) -> str:
     return "commands\n" + "\n".join(f"  {n:<32} {t.command.shape[1]} dims" for n, t in self.terms.items())

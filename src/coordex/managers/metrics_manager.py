@@ -33,6 +33,8 @@ class MetricsManager:
     self.sums = {t.name: torch.full((env.num_envs,), self._start(t), device=env.device) for t in self.terms}
     """Per world: the sum of the term's values this episode ("mean"), their maximum or minimum, or the last."""
     self.steps = torch.zeros(env.num_envs, device=env.device)
+    self.ended = torch.zeros(env.num_envs, len(self.terms), device=env.device)
+    """Per world, its last ended episode's value of each term (columns in `terms` order), as logged."""
 
   def compute(self, valid: torch.Tensor | None = None) -> None:
     """Accumulate one step; worlds where `valid` is False (blown-up physics) add nothing."""
@@ -56,13 +58,20 @@ class MetricsManager:
     return {"max": -torch.inf, "min": torch.inf}.get(t.cfg.reduce, 0.0)
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
-    """Log each metric's mean over the ending episodes (an episode of no counted step reads 0)."""
+    """Log each metric's mean over the ending episodes (an episode of no counted step reads 0); each
+    ending world's own values stay in `ended`."""
     steps = self.steps[env_ids]
     log = {}
-    for t in self.terms:
-      acc = self.sums[t.name][env_ids]
-      value = acc / steps.clamp(min=1) if t.cfg.reduce == "mean" else acc
-      log[f"Metrics/{t.name}"] = torch.where(steps > 0, value, torch.zeros_like(value)).mean()
+    if self.terms:
+      values = []
+      for t in self.terms:
+        acc = self.sums[t.name][env_ids]
+        value = acc / steps.clamp(min=1) if t.cfg.reduce == "mean" else acc
+        values.append(torch.where(steps > 0, value, torch.zeros_like(value)))
+      ended = torch.stack(values, dim=1)
+      self.ended.index_copy_(0, env_ids, ended)
+      means = ended.mean(dim=0)
+      log = {f"Metrics/{t.name}": means[i] for i, t in enumerate(self.terms)}
     for t in self.terms:
       self.sums[t.name].index_fill_(0, env_ids, self._start(t))
       t.reset(env_ids)

@@ -39,6 +39,8 @@ class RewardManager:
     self.episode_sums = torch.zeros(env.num_envs, len(self.terms), device=env.device)
     self.weighted = torch.zeros_like(self.episode_sums)
     """This step's weight * value * dt per term, (num_envs, num_terms)."""
+    self.ended = torch.zeros_like(self.episode_sums)
+    """Per world, its last ended episode's sum of each term (as episode_sums held it)."""
     self._stage_command, self._stage_mask = self._resolve_stages(env)
 
   def _resolve_stages(self, env: Any) -> tuple[Any, torch.Tensor | None]:
@@ -90,6 +92,7 @@ class RewardManager:
     return weighted.sum(dim=1)  # a fresh tensor, so that a caller may keep it past the next step
 
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    self.ended.index_copy_(0, env_ids, self.episode_sums[env_ids])
     means = self.episode_sums[env_ids].mean(dim=0) / self._env.max_episode_length_s
     log = {f"Episode_Reward/{t.name}": means[i] for i, t in enumerate(self.terms)}
     self.episode_sums.index_fill_(0, env_ids, 0.0)

@@ -1,10 +1,10 @@
 """Evaluate a trained policy over many episodes: returns (and what each reward term gave), failure rate
 and every logged metric.
 
-Metrics come from what the env logs as episodes end (`Metrics/...`, e.g. the velocity command's
-tracking error; `Episode_Termination/...`, the share of episodes each termination ended): each is
-the mean over the episodes that ended in a step, so it is weighted by their count here to give a
-per-episode mean. A task's `profiles` are recorded over every step of every running episode. A task
+Every ended episode is recorded on its own: its start step, return, length, outcome, and the values
+the env's managers keep for the world's last ended episode (each metric as it logs it under
+`Metrics/...`, the velocity command's tracking error among them; each reward term's sum; each
+termination term). The results are means over the counted episodes. A task's `profiles` are recorded over every step of every running episode. A task
 that tracks reference motions (a `MotionCommand` named `motion`) also gets each clip's episodes and
 completion rate (1 - its failure rate), by the clip an episode tracked.
 """
@@ -35,7 +35,8 @@ class NoEpisodeEnded(RuntimeError):
 @dataclass
 class EvalResult:
   episodes: int
-  """Episodes that ended (failure or time-out)."""
+  """Episodes counted (failure, success or time-out): every one that ended, or, `time_limited`, those that
+  started at least one episode length before the stop."""
   failure_rate: float
   """Fraction of episodes ended by a failure termination (falls), not by the time limit or a success."""
   success_rate: float | None
@@ -58,11 +59,14 @@ class EvalResult:
   requested: int | None = None
   """The episodes asked for; fewer ended when the time budget ran out first (`time_limited`)."""
   time_limited: bool = False
-  """True when max_seconds passed before `requested` episodes had ended: the result covers those that had."""
+  """True when max_seconds passed before `requested` episodes had ended; the result then counts the episodes
+  that started at least `max_episode_steps` before the stop (all of which ended), not the first to end."""
+  ended: int = 0
+  """Episodes that ended, counted or not."""
   steps: int = 0
   """Env steps run (each over all worlds)."""
   max_episode_steps: int = 0
-  """The task's episode limit in steps: a time-limited result of fewer steps holds only early endings."""
+  """The task's episode limit in steps: no episode runs longer."""
 
   def to_dict(self) -> dict:
     return asdict(self)
@@ -75,11 +79,11 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   max_seconds of wall clock from the first step). With progress_every_s, a line on stderr says how many
   have ended, at most that often.
 
-  A stop by max_seconds (`time_limited`) covers the episodes that had ended by then: the first to end, so
-  short ones (falls, drops) weigh more than over the full count, and a stop within the first episode
-  length (`steps` < `max_episode_steps`) holds only episodes that ended early. The profiles hold every
-  step run, those of the unfinished episodes too. Give a budget the count fits in; the flag says when it
-  did not.
+  A stop by max_seconds (`time_limited`) counts the episodes that started at least one episode length
+  (`max_episode_steps`) before it: every one of those has ended, whatever its outcome, whereas the first
+  to end would weigh the short ones (falls, drops) more. A stop within the first episode length counts
+  none and is an error. The profiles hold every step run, those of the unfinished episodes too. Give a
+  budget the count fits in; the flag says when it did not.
 
   Without a checkpoint every action is zero: the home pose for joint-position actions, the prior
   mean for a frozen-prior latent action (what a prior does on its own). The task's `eval_overrides`
@@ -97,15 +101,12 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
     vec_env, policy = load_policy(env, cfg, checkpoint, info)
   max_steps = max_steps or 10 * env.max_episode_length * max(1, episodes // env.num_envs + 1)
   running = torch.zeros(env.num_envs, device=env.device)
-  returns, lengths, failures, successes = [], [], 0, 0
-  weighted: dict[str, float] = {}
+  ended: list[dict[str, torch.Tensor]] = []  # per step, the episodes that ended in it, one row each
+  n_ended = 0
   profiles = ProfileRecorder(cfg.profiles, env)
   motion = env.command_manager.terms.get("motion")
   if not isinstance(motion, MotionCommand):
     motion = None
-  else:
-    clip_episodes = torch.zeros(motion.library.num_clips, device=env.device)
-    clip_failures = torch.zeros_like(clip_episodes)
   obs = vec_env.get_observations()
   started = last_report = time.monotonic()
   time_limited = False
@@ -116,62 +117,78 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
         break
       if progress_every_s is not None and time.monotonic() - last_report >= progress_every_s:
         last_report = time.monotonic()
-        print(f"evaluating: {len(returns)}/{episodes} episodes ended after {step} steps "
+        print(f"evaluating: {n_ended}/{episodes} episodes ended after {step} steps "
               f"({last_report - started:.0f} s)", file=sys.stderr, flush=True)
       lengths_before = env.episode_length_buf.clone()
       tracked = motion.clip.clone() if motion is not None else None  # a finished world resamples in the step
       obs, reward, dones, extras = vec_env.step(policy(obs))
-      succeeded = env.termination_manager.successes & dones.bool()
-      terminated = dones.bool() & ~extras["time_outs"] & ~succeeded
       running += reward
       if profiles.terms:  # the state of finished worlds is already the next episode's
         profiles.record(~dones.bool())
       done = dones.nonzero(as_tuple=False).squeeze(-1)
       if done.numel() == 0:
         continue
-      count = done.numel()
-      failures += int(terminated[done].sum())
+      succeeded = (env.termination_manager.successes & dones.bool())[done]
+      row = {
+        "start": step - lengths_before[done],  # the step in which the episode's first action was taken
+        "length_s": (lengths_before[done] + 1).float() * env.step_dt,
+        "return": running[done].clone(),
+        "success": succeeded,
+        "failure": ~extras["time_outs"][done] & ~succeeded,
+        "metrics": torch.cat([env.metrics_manager.ended[done],
+                              *(v[done, None] for v in env.command_manager.ended_metrics().values())], dim=1),
+        "rewards": env.reward_manager.ended[done],
+        "terminations": torch.stack([env.termination_manager.term_values[t.name][done]
+                                     for t in env.termination_manager.terms], dim=1).float(),
+      }
       if motion is not None:
-        clip_episodes.index_add_(0, tracked[done], torch.ones(count, device=env.device))
-        clip_failures.index_add_(0, tracked[done], terminated[done].float())
-      successes += int(succeeded[done].sum())
-      returns += running[done].tolist()
-      lengths += ((lengths_before[done] + 1).float() * env.step_dt).tolist()
+        row["clip"] = tracked[done]
+      ended.append(row)
       running[done] = 0.0
-      for key, value in extras["log"].items():
-        if key.startswith(("Metrics/", "Episode_Termination/", "Episode_Reward/")):
-          weighted[key] = weighted.get(key, 0.0) + float(value) * count
-      if len(returns) >= episodes:
+      n_ended += done.numel()
+      if n_ended >= episodes:
         break
-  n = len(returns)
-  if n == 0 and time_limited:
+  steps = step + (not time_limited)
+  if n_ended == 0 and time_limited:
     raise NoEpisodeEnded(f"no episode ended within the time budget of {max_seconds / 60:.2f} min ({step} steps); "
                          "raise max_minutes")
-  if n == 0:
+  if n_ended == 0:
     raise NoEpisodeEnded(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
-  metrics = {k.removeprefix("Metrics/"): total / n for k, total in weighted.items() if k.startswith("Metrics/")}
+  rows = {k: torch.cat([r[k] for r in ended]) for k in ended[0]}
+  if time_limited:
+    # Only the episodes that started early enough that every one of them has ended: those that ended
+    # first would weigh the short ones (falls, drops) more.
+    counted = rows["start"] <= steps - env.max_episode_length
+    if not bool(counted.any()):
+      raise NoEpisodeEnded(
+        f"the time budget of {max_seconds / 60:.2f} min ran out after {steps} steps, before one episode length "
+        f"({int(env.max_episode_length)} steps) had passed, so no episode counts without favouring the short "
+        f"ones ({n_ended} had ended); raise max_minutes")
+    rows = {k: v[counted] for k, v in rows.items()}
+  n = int(rows["start"].numel())
+  metric_names = [t.name for t in env.metrics_manager.terms] + list(env.command_manager.ended_metrics())
+  metrics = dict(zip(metric_names, rows["metrics"].mean(dim=0).tolist()))
   if any(t.cfg.success for t in env.termination_manager.terms):
-    success_rate = successes / n
+    success_rate = float(rows["success"].float().mean())
   else:
     success_rate = metrics.get("success")
   return EvalResult(
-    episodes=n, failure_rate=failures / n, success_rate=success_rate, mean_return=sum(returns) / n,
-    mean_length_s=sum(lengths) / n, metrics=metrics,
-    # Episode_Reward/ logs each term's episode sum per second of the episode limit
-    reward_terms={k.removeprefix("Episode_Reward/"): total / n * env.max_episode_length_s
-                  for k, total in weighted.items() if k.startswith("Episode_Reward/")},
-    terminations={k.removeprefix("Episode_Termination/"): total / n for k, total in weighted.items()
-                  if k.startswith("Episode_Termination/")},
+    episodes=n, failure_rate=float(rows["failure"].float().mean()), success_rate=success_rate,
+    mean_return=float(rows["return"].mean()), mean_length_s=float(rows["length_s"].mean()), metrics=metrics,
+    reward_terms=dict(zip([t.name for t in env.reward_manager.terms], rows["rewards"].mean(dim=0).tolist())),
+    terminations=dict(zip([t.name for t in env.termination_manager.terms],
+                          rows["terminations"].mean(dim=0).tolist())),
     profiles=profiles.results(),
-    clips={} if motion is None else _clip_completion(motion, clip_episodes, clip_failures),
-    requested=episodes, time_limited=time_limited, steps=step + (not time_limited),
+    clips={} if motion is None else _clip_completion(motion, rows["clip"], rows["failure"]),
+    requested=episodes, time_limited=time_limited, ended=n_ended, steps=steps,
     max_episode_steps=int(env.max_episode_length),
   )
 
 
-def _clip_completion(motion: MotionCommand, episodes: torch.Tensor, failures: torch.Tensor) -> dict[str, dict]:
-  out = {}
-  for k, path in enumerate(motion.library.files):
-    n = int(episodes[k])
-    out[path.name] = {"episodes": n, "completion": None if n == 0 else 1.0 - float(failures[k]) / n}
-  return out
+def _clip_completion(motion: MotionCommand, clips: torch.Tensor, failures: torch.Tensor) -> dict[str, dict]:
+  """Per clip file: the counted episodes that tracked it and the share of them not ended by a failure."""
+  num_clips = motion.library.num_clips
+  episodes = torch.bincount(clips, minlength=num_clips).tolist()
+  failed = torch.bincount(clips, weights=failures.float(), minlength=num_clips).tolist()
+  return {path.name: {"episodes": n, "completion": None if n == 0 else 1.0 - f / n}
+          for path, n, f in zip(motion.library.files, episodes, failed)}
