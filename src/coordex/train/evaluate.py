@@ -4,9 +4,10 @@ and every logged metric.
 Every ended episode is recorded on its own: its start step, return, length, outcome, and the values
 the env's managers keep for the world's last ended episode (each metric as it logs it under
 `Metrics/...`, the velocity command's tracking error among them; each reward term's sum; each
-termination term). The results are means over the counted episodes. A task's `profiles` are recorded over every step of every running episode. A task
-that tracks reference motions (a `MotionCommand` named `motion`) also gets each clip's episodes and
-completion rate (1 - its failure rate), by the clip an episode tracked.
+termination term). The results are means over the counted episodes. A task's `profiles` are recorded
+over every step of every running episode. A task that tracks reference motions (a `MotionCommand` named
+`motion`) also gets each clip's episodes and completion rate (1 - its failure rate), by the clip an
+episode tracked.
 """
 
 from __future__ import annotations
@@ -139,7 +140,8 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
                               *(v[done, None] for v in env.command_manager.ended_metrics().values())], dim=1),
         "rewards": env.reward_manager.ended[done],
         "terminations": torch.stack([env.termination_manager.term_values[t.name][done]
-                                     for t in env.termination_manager.terms], dim=1).float(),
+                                     for t in env.termination_manager.terms], dim=1).float()
+                        if env.termination_manager.terms else reward.new_zeros(done.numel(), 0),
       }
       if motion is not None:
         row["clip"] = tracked[done]
