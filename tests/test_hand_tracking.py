@@ -118,8 +118,11 @@ def test_evaluation_reports_each_clips_episodes_and_completion(library, capsys):
   # zero finger actions: some clips fail their keypoint checks
   result = evaluate(cfg, None, None, episodes=12, progress_every_s=0.0)
   lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("evaluating: ")]
-  counts = [int(line.split()[1].split("/")[0]) for line in lines]
-  assert lines and counts == sorted(counts) and counts[-1] < 12 and all(line.split()[1].endswith("/12") for line in lines)
+  counts = [int(line.split()[1]) for line in lines]
+  assert lines and counts == sorted(counts) and counts[0] == 0 and counts[-1] < result.ended
+  # Once 12 have started, the line says which step the last of them started in (the rollout waits for it).
+  assert "the last of the first 12 to start began in step" in lines[-1]
+  assert result.episodes == 12 and result.ended >= 12
   assert result.failure_rate > 0
   files = sorted(p.name for p in library.glob("*.npz"))
   assert sorted(result.clips) == files

@@ -536,3 +536,28 @@ class HingeTargets:
 def test_joint_target_command_refuses_joints_without_a_range():
   with pytest.raises(ValueError, match=r"joints \['hinge'\] have no range"):
     ManagerBasedRlEnv(cartpole_cfg(commands=HingeTargets()))
+
+
+def test_an_evaluation_counts_the_first_episodes_to_start_not_the_first_to_end():
+  from coordex.train.evaluate import evaluate
+
+  @dataclass
+  class World0FailsFast:
+    time_out: TerminationTermCfg = term(TerminationTermCfg, func=mdp.time_out, time_out=True)
+    fall: TerminationTermCfg = term(TerminationTermCfg, func=envs_at_step, params={"env_ids": (0,), "at_step": 2})
+
+  # Episodes of 6 steps; world 0 fails after 2, three times before the others time out. The first 10 to
+  # end hold 3 failures of world 0; the first NUM_ENVS to start are one per world, one of them a failure.
+  cfg = cartpole_cfg(terminations=World0FailsFast(), episode_length_s=0.1)
+  result = evaluate(cfg, None, None, episodes=NUM_ENVS)
+  assert result.max_episode_steps == 6 and result.steps == 6
+  assert result.episodes == NUM_ENVS and result.ended == NUM_ENVS + 2
+  assert result.failure_rate == pytest.approx(1 / NUM_ENVS)
+  assert result.terminations == pytest.approx({"time_out": 1 - 1 / NUM_ENVS, "fall": 1 / NUM_ENVS})
+  assert result.mean_length_s == pytest.approx(((NUM_ENVS - 1) * 6 + 2) / NUM_ENVS * 0.1 / 6)
+  # Twice as many: world 0's second and third episodes start in steps 2 and 4, then every world's next
+  # in step 6. Counted: the first 2 x NUM_ENVS by start step, then world, so world 0's four failures and
+  # the rest time-outs, after the episodes of step 6 have ended (step 11).
+  result = evaluate(cfg, None, None, episodes=2 * NUM_ENVS)
+  assert result.episodes == 2 * NUM_ENVS and result.steps == 12
+  assert result.failure_rate == pytest.approx(4 / (2 * NUM_ENVS))

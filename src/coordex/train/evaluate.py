@@ -36,8 +36,8 @@ class NoEpisodeEnded(RuntimeError):
 @dataclass
 class EvalResult:
   episodes: int
-  """Episodes counted (failure, success or time-out): every one that ended, or, `time_limited`, those that
-  started at least one episode length before the stop."""
+  """Episodes counted (failure, success or time-out): the first `requested` to start, or, `time_limited`,
+  those that started at least one episode length before the stop."""
   failure_rate: float
   """Fraction of episodes ended by a failure termination (falls), not by the time limit or a success."""
   success_rate: float | None
@@ -63,7 +63,7 @@ class EvalResult:
   """True when max_seconds passed before `requested` episodes had ended; the result then counts the episodes
   that started at least `max_episode_steps` before the stop (all of which ended), not the first to end."""
   ended: int = 0
-  """Episodes that ended, counted or not."""
+  """Episodes that ended in the rollout, counted or not."""
   steps: int = 0
   """Env steps run (each over all worlds)."""
   max_episode_steps: int = 0
@@ -76,15 +76,16 @@ class EvalResult:
 def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes: int,
              max_steps: int | None = None, progress_every_s: float | None = None,
              max_seconds: float | None = None) -> EvalResult:
-  """Run the policy deterministically until `episodes` episodes have ended (or max_steps env steps, or
-  max_seconds of wall clock from the first step). With progress_every_s, a line on stderr says how many
-  have ended, at most that often.
+  """Run the policy deterministically until the first `episodes` episodes to start (by start step, then
+  world) have all ended, and count those: a set fixed by when its episodes started, whatever their
+  outcome. Counting the first to end instead would weigh the short ones (falls, drops) more, since the
+  worlds run side by side. It costs at most one episode length of steps past the last start.
 
-  A stop by max_seconds (`time_limited`) counts the episodes that started at least one episode length
-  (`max_episode_steps`) before it: every one of those has ended, whatever its outcome, whereas the first
-  to end would weigh the short ones (falls, drops) more. A stop within the first episode length counts
-  none and is an error. The profiles hold every step run, those of the unfinished episodes too. Give a
-  budget the count fits in; the flag says when it did not.
+  A stop before then, by max_seconds (`time_limited`) or max_steps, counts the episodes that started at
+  least one episode length (`max_episode_steps`) before it, every one of which has ended; a stop within
+  the first episode length counts none and is an error. The profiles hold every step run, those of the
+  unfinished episodes too. Give a budget the count fits in; the flag says when it did not. With
+  progress_every_s, a line on stderr says how many have ended, at most that often.
 
   Without a checkpoint every action is zero: the home pose for joint-position actions, the prior
   mean for a frozen-prior latent action (what a prior does on its own). The task's `eval_overrides`
@@ -103,7 +104,10 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   max_steps = max_steps or 10 * env.max_episode_length * max(1, episodes // env.num_envs + 1)
   running = torch.zeros(env.num_envs, device=env.device)
   ended: list[dict[str, torch.Tensor]] = []  # per step, the episodes that ended in it, one row each
-  n_ended = 0
+  n_ended, n_started = 0, env.num_envs  # every world starts an episode in step 0
+  current_start = torch.zeros(env.num_envs, dtype=torch.long, device=env.device)
+  last_start = 0 if n_started >= episodes else None
+  """Once `episodes` episodes have started: the step in which the last of the first `episodes` started."""
   profiles = ProfileRecorder(cfg.profiles, env)
   motion = env.command_manager.terms.get("motion")
   if not isinstance(motion, MotionCommand):
@@ -118,8 +122,9 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
         break
       if progress_every_s is not None and time.monotonic() - last_report >= progress_every_s:
         last_report = time.monotonic()
-        print(f"evaluating: {n_ended}/{episodes} episodes ended after {step} steps "
-              f"({last_report - started:.0f} s)", file=sys.stderr, flush=True)
+        waiting = "" if last_start is None else f", the last of the first {episodes} to start began in step {last_start}"
+        print(f"evaluating: {n_ended} episodes ended after {step} steps ({last_report - started:.0f} s){waiting}",
+              file=sys.stderr, flush=True)
       lengths_before = env.episode_length_buf.clone()
       tracked = motion.clip.clone() if motion is not None else None  # a finished world resamples in the step
       obs, reward, dones, extras = vec_env.step(policy(obs))
@@ -131,7 +136,8 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
         continue
       succeeded = (env.termination_manager.successes & dones.bool())[done]
       row = {
-        "start": step - lengths_before[done],  # the step in which the episode's first action was taken
+        "world": done,
+        "start": current_start[done].clone(),  # the step in which the episode's first action was taken
         "length_s": (lengths_before[done] + 1).float() * env.step_dt,
         "return": running[done].clone(),
         "success": succeeded,
@@ -147,20 +153,32 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
         row["clip"] = tracked[done]
       ended.append(row)
       running[done] = 0.0
+      current_start[done] = step + 1
       n_ended += done.numel()
-      if n_ended >= episodes:
-        break
+      n_started += done.numel()
+      if last_start is None and n_started >= episodes:
+        last_start = step + 1
+      if last_start is not None and not bool((current_start <= last_start).any()):
+        break  # the first `episodes` to start have all ended
   steps = step + (not time_limited)
+  complete = last_start is not None and not bool((current_start <= last_start).any())
   if n_ended == 0 and time_limited:
     raise NoEpisodeEnded(f"no episode ended within the time budget of {max_seconds / 60:.2f} min ({step} steps); "
                          "raise max_minutes")
   if n_ended == 0:
     raise NoEpisodeEnded(f"no episode ended within {max_steps} steps; raise max_steps or lower episode_length_s")
   rows = {k: torch.cat([r[k] for r in ended]) for k in ended[0]}
-  if time_limited:
-    # Only the episodes that started early enough that every one of them has ended: those that ended
-    # first would weigh the short ones (falls, drops) more.
+  if complete:
+    # The first `episodes` to start, by start step and then world: chosen by when they started, not by how
+    # soon they ended, which would weigh the short ones (falls, drops) more.
+    order = torch.argsort(rows["start"] * env.num_envs + rows["world"])[:episodes]
+    rows = {k: v[order] for k, v in rows.items()}
+  else:
+    # Stopped first: the episodes that started early enough that every one of them has ended.
     counted = rows["start"] <= steps - env.max_episode_length
+    if not bool(counted.any()) and not time_limited:
+      raise NoEpisodeEnded(f"no episode started at least one episode length ({int(env.max_episode_length)} "
+                           f"steps) before the end of the rollout's {max_steps} steps; raise max_steps")
     if not bool(counted.any()):
       raise NoEpisodeEnded(
         f"the time budget of {max_seconds / 60:.2f} min ran out after {steps} steps, before one episode length "
