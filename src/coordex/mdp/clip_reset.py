@@ -23,7 +23,8 @@ logged (`Curriculum/clip_window_from_s`, `_to_s`, `_success`) and saved with eac
 a resumed run (`coordex-train resume=`) carries on from the window where it stopped.
 
 Only episodes drawn from the window as it is count toward a block. Under torchrun each rank keeps
-its own window, from its own worlds. Everything is tensor code without host reads, so that it can
+its own window, from its own worlds; rank 0 writes the checkpoints, so a resumed run starts every rank
+from rank 0's window. Everything is tensor code without host reads, so that it can
 run inside the captured resets on CUDA (tests/test_env_capture.py compares the fixed window's reset
 with the eager one there; tests/test_capture_hazards.py checks the curriculum on the CPU).
 """
