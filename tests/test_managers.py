@@ -519,6 +519,42 @@ class CountingEvents:
   counter: EventTermCfg = term(EventTermCfg, func=CountingEvent, mode="reset")
 
 
+class StatefulEvent(CountingEvent):
+  """A class event term with state to carry into a resumed run (as a curriculum's progress)."""
+
+  def __init__(self, env, cfg):
+    super().__init__(env, cfg)
+    self.level = torch.zeros(())
+
+  def state_dict(self):
+    return {"level": float(self.level)}
+
+  def load_state_dict(self, state):
+    self.level.fill_(state["level"])
+
+
+@dataclass
+class StatefulEvents:
+  counter: EventTermCfg = term(EventTermCfg, func=CountingEvent, mode="reset")
+  level: EventTermCfg = term(EventTermCfg, func=StatefulEvent, mode="reset")
+
+
+def test_event_terms_state_round_trips_in_place_and_what_cannot_carry_over_is_named():
+  env = ManagerBasedRlEnv(cartpole_cfg(events=StatefulEvents()))
+  level = env.event_manager.terms["reset"][1]._instance
+  tensor = level.level
+  level.level.fill_(3.0)
+  saved = env.event_manager.state_dict()
+  assert saved == {"level": {"level": 3.0}}  # terms without state are left out
+  level.level.fill_(0.0)
+  assert env.event_manager.load_state_dict(saved) == []
+  assert level.level is tensor and float(tensor) == 3.0  # restored into the same tensor (captured graphs read it)
+  assert env.event_manager.load_state_dict({}) == ["event 'level': the run saved no state for it; it starts afresh"]
+  assert env.event_manager.load_state_dict({"counter": {"n": 1}, "gone": {"n": 1}, **saved}) == [
+    "event 'counter': the run saved its state, but here it keeps no state; not restored",
+    "event 'gone': the run saved its state, but here it is not one of this env's events; not restored"]
+
+
 def test_class_event_terms_are_reset_with_the_reset_envs():
   env = ManagerBasedRlEnv(cartpole_cfg(events=CountingEvents()))
   counter = env.event_manager.terms["reset"][0]._instance

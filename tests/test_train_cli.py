@@ -108,10 +108,11 @@ def test_an_evaluation_time_budget_counts_the_episodes_started_early_enough_to_e
   result = json.loads(out_json.read_text())
   assert result["time_limited"] is True and result["requested"] == 100000
   assert result["max_episode_steps"] == 60 and 120 <= result["steps"] <= 150
-  # Counted: the episodes that started by step steps - 60, every one of them ended; others ended too.
+  # Counted: the episodes that started before the earliest one still running (at least those of the first
+  # steps - 60 steps), every one of them ended; the others that ended are not.
   assert 8 <= result["episodes"] < result["ended"] < 1000  # 8 worlds, at least one counted episode each
   assert (f"after {result['ended']} of the 100000 episodes asked for had ended; counted: the {result['episodes']} "
-          f"that started by step {result['steps'] - 60}") in capsys.readouterr().out
+          "that started before the earliest one still running") in capsys.readouterr().out
   eval_cli.main([f"checkpoint={run}", "episodes=8", "max_minutes=5", f"json={out_json}", "episode_length_s=1.0"])
   result = json.loads(out_json.read_text())
   assert result["time_limited"] is False and result["episodes"] >= 8
@@ -122,8 +123,8 @@ def test_an_evaluation_time_budget_counts_the_episodes_started_early_enough_to_e
     eval_cli.main([f"checkpoint={run}", "episodes=8", "max_minutes=5", "episode_length_s=1.0"])
   # Nor when episodes ended but the stop came within the first episode length: none is counted.
   clock = iter(range(10**6))
-  with pytest.raises(SystemExit, match=r"^error: the time budget of 1.00 min ran out after \d+ steps, before one "
-                                       r"episode length \(600 steps\) had passed"):
+  with pytest.raises(SystemExit, match=r"^error: the time budget of 1.00 min ran out after \d+ steps, while a world "
+                                       r"still ran its first episode \(they last up to 600 steps\)"):
     eval_cli.main([f"checkpoint={run}", "episodes=100000", "max_minutes=1", "episode_length_s=10.0"])
 
 

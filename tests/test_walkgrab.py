@@ -444,4 +444,4 @@ def test_a_resumed_run_carries_on_from_the_curriculums_window_where_it_stopped(t
   capsys.readouterr()
   fixed = [*overrides, "events.demo_start.advance_s=0.0", "agent.max_iterations=3"]
   train(apply_overrides(make_task_cfg("WalkGrab"), fixed), fixed, resume=run, export_onnx=False)
-  assert "event 'demo_start': the run saved its state, but this env's 'demo_start' keeps none" in capsys.readouterr().out
+  assert "event 'demo_start': the run saved its state, but here it keeps no state; not restored" in capsys.readouterr().out

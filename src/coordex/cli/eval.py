@@ -11,8 +11,8 @@ distance to the bottle) go into the json and, with plots=DIR, into DIR/<profile>
 them later from the json, e.g. of a run on a machine without matplotlib). Given a task and no checkpoint, every action is zero: through a frozen-prior latent action that is the
 prior mean, e.g. `coordex-eval task=BodyPriorRollout actions.body.prior=<prior folder>`.
 max_minutes bounds the wall clock of the rollout (e.g. a GPU slice): when it runs out first, the results
-count the episodes that started at least one episode length before the stop (all of them ended, so short
-ones weigh no more than they should), and the printout and json ("time_limited") say so.
+count the episodes that started before the earliest one still running (all of them ended, so short ones
+weigh no more than they should), and the printout and json ("time_limited") say so.
 key=value sets any config key of the task (`coordex-train task=NAME --show-config` lists them all).
 """
 
@@ -69,8 +69,8 @@ def main(argv: list[str] | None = None) -> None:
         f"mean return {result.mean_return:.3f}  mean length {result.mean_length_s:.2f} s")
   if result.time_limited:
     print(f"  the time budget of {max_minutes} min ran out at step {result.steps}, after {result.ended} of the "
-          f"{episodes} episodes asked for had ended; counted: the {result.episodes} that started by step "
-          f"{result.steps - result.max_episode_steps} (episodes last up to {result.max_episode_steps} steps)")
+          f"{episodes} episodes asked for had ended; counted: the {result.episodes} that started before the "
+          "earliest one still running")
   for key, value in result.terminations.items():
     print(f"  ended by {key:<31} {value:.4f}")
   for key, value in result.metrics.items():

@@ -65,7 +65,9 @@ class CommandTerm(abc.ABC):
   def reset(self, env_ids: torch.Tensor) -> dict[str, torch.Tensor]:
     log = {}
     for name, value in self.metrics.items():
-      self.ended_metrics.setdefault(name, torch.zeros_like(value)).index_copy_(0, env_ids, value[env_ids])
+      if name not in self.ended_metrics:  # the first reset (eager, on construction), not a captured one
+        self.ended_metrics[name] = torch.zeros_like(value)
+      self.ended_metrics[name].index_copy_(0, env_ids, value[env_ids])
       log[name] = value[env_ids].mean()
     for value in self.metrics.values():
       value.index_fill_(0, env_ids, 0.0)

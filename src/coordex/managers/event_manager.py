@@ -98,7 +98,8 @@ class EventManager:
       if name in terms and terms[name].state_dict():
         terms[name].load_state_dict(state)
       else:
-        notes.append(f"event {name!r}: the run saved its state, but this env's {name!r} keeps none; not restored")
+        what = "keeps no state" if name in terms else "is not one of this env's events"
+        notes.append(f"event {name!r}: the run saved its state, but here it {what}; not restored")
     notes += [f"event {name!r}: the run saved no state for it; it starts afresh"
               for name, t in terms.items() if name not in saved and t.state_dict()]
     return notes

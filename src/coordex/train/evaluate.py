@@ -4,7 +4,9 @@ and every logged metric.
 Every ended episode is recorded on its own: its start step, return, length, outcome, and the values
 the env's managers keep for the world's last ended episode (each metric as it logs it under
 `Metrics/...`, the velocity command's tracking error among them; each reward term's sum; each
-termination term). The results are means over the counted episodes. A task's `profiles` are recorded
+termination term). The results are means over the counted episodes. What a command's reset logs beside
+its per-world metrics (e.g. WalkPickTurn's stage statistics, one value for all worlds) is a training
+report entry, not a per-episode metric, and is not among them. A task's `profiles` are recorded
 over every step of every running episode. A task that tracks reference motions (a `MotionCommand` named
 `motion`) also gets each clip's episodes and completion rate (1 - its failure rate), by the clip an
 episode tracked.
@@ -36,8 +38,8 @@ class NoEpisodeEnded(RuntimeError):
 @dataclass
 class EvalResult:
   episodes: int
-  """Episodes counted (failure, success or time-out): the first `requested` to start, or, `time_limited`,
-  those that started at least one episode length before the stop."""
+  """Episodes counted (failure, success or time-out): the first `requested` to start, or, after a stop that
+  came first (`time_limited`), those that started before the earliest one still running."""
   failure_rate: float
   """Fraction of episodes ended by a failure termination (falls), not by the time limit or a success."""
   success_rate: float | None
@@ -58,10 +60,11 @@ class EvalResult:
   """For a motion-tracking task, by clip file name: {"episodes": ended episodes that tracked it, "completion":
   the share of them not ended by a failure (None for a clip no episode tracked)}."""
   requested: int | None = None
-  """The episodes asked for; fewer ended when the time budget ran out first (`time_limited`)."""
+  """The episodes asked for; fewer are counted when the time budget ran out first (`time_limited`)."""
   time_limited: bool = False
-  """True when max_seconds passed before `requested` episodes had ended; the result then counts the episodes
-  that started at least `max_episode_steps` before the stop (all of which ended), not the first to end."""
+  """True when max_seconds passed before the first `requested` episodes to start had all ended; the result
+  then counts those that started before the earliest one still running (all of which ended), not the
+  first to end."""
   ended: int = 0
   """Episodes that ended in the rollout, counted or not."""
   steps: int = 0
@@ -81,9 +84,10 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
   outcome. Counting the first to end instead would weigh the short ones (falls, drops) more, since the
   worlds run side by side. It costs at most one episode length of steps past the last start.
 
-  A stop before then, by max_seconds (`time_limited`) or max_steps, counts the episodes that started at
-  least one episode length (`max_episode_steps`) before it, every one of which has ended; a stop within
-  the first episode length counts none and is an error. The profiles hold every step run, those of the
+  A stop before then, by max_seconds (`time_limited`) or max_steps, counts the episodes that started
+  before the earliest one still running, every one of which has ended: at least those that started one
+  episode length (`max_episode_steps`) before the stop. A stop while a world still runs its first
+  episode counts none and is an error. The profiles hold every step run, those of the
   unfinished episodes too. Give a budget the count fits in; the flag says when it did not. With
   progress_every_s, a line on stderr says how many have ended, at most that often.
 
@@ -174,16 +178,17 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
     order = torch.argsort(rows["start"] * env.num_envs + rows["world"])[:episodes]
     rows = {k: v[order] for k, v in rows.items()}
   else:
-    # Stopped first: the episodes that started early enough that every one of them has ended.
-    counted = rows["start"] <= steps - env.max_episode_length
+    # Stopped first: the episodes that started before the earliest one still running, every one of which
+    # has ended (at least those that started one episode length before the stop).
+    counted = rows["start"] < int(current_start.min())
     if not bool(counted.any()) and not time_limited:
-      raise NoEpisodeEnded(f"no episode started at least one episode length ({int(env.max_episode_length)} "
-                           f"steps) before the end of the rollout's {max_steps} steps; raise max_steps")
+      raise NoEpisodeEnded(f"in the rollout's {max_steps} steps no episode ended that started before every world's "
+                           f"running one ({n_ended} ended); raise max_steps")
     if not bool(counted.any()):
       raise NoEpisodeEnded(
-        f"the time budget of {max_seconds / 60:.2f} min ran out after {steps} steps, before one episode length "
-        f"({int(env.max_episode_length)} steps) had passed, so no episode counts without favouring the short "
-        f"ones ({n_ended} had ended); raise max_minutes")
+        f"the time budget of {max_seconds / 60:.2f} min ran out after {steps} steps, while a world still ran its "
+        f"first episode (they last up to {int(env.max_episode_length)} steps), so no episode counts without "
+        f"favouring the short ones ({n_ended} had ended); raise max_minutes")
     rows = {k: v[counted] for k, v in rows.items()}
   n = int(rows["start"].numel())
   metric_names = [t.name for t in env.metrics_manager.terms] + list(env.command_manager.ended_metrics())

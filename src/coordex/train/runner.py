@@ -107,7 +107,7 @@ class CoordexRunner(OnPolicyRunner):
     Its infos hold the event terms' state (a curriculum's progress), which a resumed run restores."""
     saved = self.alg.save()
     saved["iter"] = self.current_learning_iteration
-    saved["infos"] = {"events": self.env.env.event_manager.state_dict()} if infos is None else infos
+    saved["infos"] = {**(infos or {}), "events": self.env.env.event_manager.state_dict()}
     tmp = f"{path}.tmp"
     torch.save(saved, tmp)
     os.replace(tmp, path)
