@@ -211,6 +211,14 @@ def test_the_reverse_curriculum_moves_the_window_back_after_a_block_that_succeed
   reset([1.0] * 4)
   assert reset([1.0] * 4)["to_s"] == pytest.approx(float(term.lib.clip_length.max() - 1) / 60)
   assert torch.equal(_starts_before_end(env, term), _starts_before_end(env, term, clip_first_frame=True))
+  # Its progress round-trips into the same tensors (a resumed run's), a saved shift past the clips clamped.
+  shift, state = term.shift, term.state_dict()
+  assert state["shift_s"] == pytest.approx(float(term.max_shift) / 60)
+  term.shift.fill_(0)
+  term.load_state_dict({**state, "shift_s": state["shift_s"] + 10.0})
+  assert term.shift is shift and int(shift) == term.max_shift and term.state_dict() == state
+  with pytest.raises(ValueError, match="saved shift_s=-0.5 is negative"):
+    term.load_state_dict({**state, "shift_s": -0.5})
   too_small = r"advance_s=0.005 is less than one control step \(1/60 s\); give at least 0.0167"
   with pytest.raises(ValueError, match=too_small):
     ManagerBasedRlEnv(apply_overrides(cfg, ["events.demo_start.advance_s=0.005"]))
