@@ -8,8 +8,9 @@ of episodes each termination ended, and every per-episode metric the task logs (
 base_velocity/error_vel_xy), then what each reward term gave per episode (they add up to the mean
 return; the json's reward_terms). A task's binned profiles (e.g. WalkGrab's velocity against the
 distance to the bottle) go into the json and, with plots=DIR, into DIR/<profile>.png (plots_from= draws
-them later from the json, e.g. of a run on a machine without matplotlib). Given a task and no checkpoint, every action is zero: through a frozen-prior latent action that is the
-prior mean, e.g. `coordex-eval task=BodyPriorRollout actions.body.prior=<prior folder>`.
+them later from the json, e.g. of a run on a machine without matplotlib). Given a task and no checkpoint,
+every action is zero: through a frozen-prior latent action that is the prior mean, e.g.
+`coordex-eval task=BodyPriorRollout actions.body.prior=<prior folder>`.
 max_minutes bounds the wall clock of the rollout (e.g. a GPU slice): when it runs out first, the results
 count the episodes that started before the earliest one still running (all of them ended, so short ones
 weigh no more than they should), and the printout and json ("time_limited") say so.

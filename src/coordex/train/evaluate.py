@@ -118,7 +118,7 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
     motion = None
   obs = vec_env.get_observations()
   started = last_report = time.monotonic()
-  time_limited = False
+  time_limited = complete = False
   with torch.inference_mode():
     for step in range(max_steps):
       if max_seconds is not None and time.monotonic() - started >= max_seconds:
@@ -129,7 +129,6 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
         waiting = "" if last_start is None else f", the last of the first {episodes} to start began in step {last_start}"
         print(f"evaluating: {n_ended} episodes ended after {step} steps ({last_report - started:.0f} s){waiting}",
               file=sys.stderr, flush=True)
-      lengths_before = env.episode_length_buf.clone()
       tracked = motion.clip.clone() if motion is not None else None  # a finished world resamples in the step
       obs, reward, dones, extras = vec_env.step(policy(obs))
       running += reward
@@ -142,7 +141,7 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
       row = {
         "world": done,
         "start": current_start[done].clone(),  # the step in which the episode's first action was taken
-        "length_s": (lengths_before[done] + 1).float() * env.step_dt,
+        "length_s": (step + 1 - current_start[done]).float() * env.step_dt,
         "return": running[done].clone(),
         "success": succeeded,
         "failure": ~extras["time_outs"][done] & ~succeeded,
@@ -163,9 +162,9 @@ def evaluate(cfg: TaskCfg, checkpoint: Path | None, info: dict | None, episodes:
       if last_start is None and n_started >= episodes:
         last_start = step + 1
       if last_start is not None and not bool((current_start <= last_start).any()):
-        break  # the first `episodes` to start have all ended
+        complete = True  # the first `episodes` to start have all ended
+        break
   steps = step + (not time_limited)
-  complete = last_start is not None and not bool((current_start <= last_start).any())
   if n_ended == 0 and time_limited:
     raise NoEpisodeEnded(f"no episode ended within the time budget of {max_seconds / 60:.2f} min ({step} steps); "
                          "raise max_minutes")
